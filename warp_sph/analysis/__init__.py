@@ -1,0 +1,1 @@
+"""Exact and reference solutions used for validation (numpy only, no Warp)."""

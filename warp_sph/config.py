@@ -1,0 +1,215 @@
+"""The config schema: every TOML table and key a scene file may hold, with defaults and checks.
+
+Precedence: defaults < file < `--set key=value` overrides < explicit CLI flags (--device, --precision).
+The `[scene]` table is chosen by `scene.type` (see `warp_sph.scenes`); a `[physics.<term>]` table's
+presence enables that term.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from .integrators import INTEGRATORS
+from .physics.spec import VISCOSITY_MODELS
+from .precision import PRECISIONS
+from .schema import (
+    REQUIRED,
+    ConfigError,
+    at_least,
+    greater_than,
+    in_range,
+    load_toml,
+    option,
+    parse,
+    positive,
+    set_dotted,
+    to_dict,
+)
+from .smoothing import SMOOTHING_KERNELS
+
+H_MODES = ("uniform", "per_particle")
+
+
+@dataclass(frozen=True)
+class EosConfig:
+    gamma: float = field(default=5.0 / 3.0, metadata=option("adiabatic index of the ideal gas", check=greater_than(1.0)))
+
+
+@dataclass(frozen=True)
+class SmoothingConfig:
+    kernel: str = field(
+        default="cubic_spline", metadata=option("smoothing kernel W", choices=tuple(SMOOTHING_KERNELS))
+    )
+    eta: float = field(
+        default=1.2,
+        metadata=option("h = eta * (m / rho)^(1/d): smoothing length over mean particle spacing", check=positive),
+    )
+    h_mode: str = field(
+        default="uniform",
+        metadata=option(
+            "uniform: one h for all particles, from the largest initial spacing (or `smoothing.h`); "
+            "per_particle: h_i = eta (m_i / rho_i)^(1/d) from the initial state, then constant",
+            choices=H_MODES,
+        ),
+    )
+    h: float | None = field(
+        default=None, metadata=option("fixed smoothing length for h_mode = uniform", unit="length", check=positive)
+    )
+
+
+@dataclass(frozen=True)
+class ViscosityConfig:
+    model: str = field(default="monaghan_gingold", metadata=option("form of Pi_ij", choices=VISCOSITY_MODELS))
+    alpha: float = field(default=1.0, metadata=option("linear (bulk) coefficient", check=at_least(0.0)))
+    beta: float = field(
+        default=2.0,
+        metadata=option("quadratic coefficient (monaghan_gingold; use 3 for signal_velocity)", check=at_least(0.0)),
+    )
+    epsilon: float = field(
+        default=0.01, metadata=option("monaghan_gingold: softening of mu_ij, in units of h^2", check=positive)
+    )
+
+
+@dataclass(frozen=True)
+class PhysicsConfig:
+    viscosity: ViscosityConfig | None = field(
+        default=None, metadata=option("artificial viscosity; the table's presence enables it")
+    )
+
+
+@dataclass(frozen=True)
+class IntegratorConfig:
+    scheme: str = field(
+        default="auto",
+        metadata=option("auto: leapfrog without viscosity, rk2 with it", choices=("auto",) + INTEGRATORS),
+    )
+
+
+@dataclass(frozen=True)
+class TimeConfig:
+    t_end: float = field(default=REQUIRED, metadata=option("end time of the run", unit="time", check=positive))
+    cfl: float = field(
+        default=0.25,
+        metadata=option("Courant number C in dt = C min_i h_i / v_sig,i", check=in_range(0.0, 10.0, lo_open=True)),
+    )
+    dt: float | None = field(
+        default=None, metadata=option("fixed time step instead of the CFL criterion", unit="time", check=positive)
+    )
+
+
+@dataclass(frozen=True)
+class OutputConfig:
+    interval: float | None = field(
+        default=None,
+        metadata=option("simulated time between snapshots (default: t_end / 10)", unit="time", check=positive),
+    )
+    directory: str = field(
+        default="", metadata=option("run directory (default: runs/<config name>); --out overrides it")
+    )
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    device: str = field(default="auto", metadata=option("auto (CUDA if present, else CPU), cpu, cuda, cuda:N"))
+    precision: str = field(default="float32", metadata=option("floating-point precision of all state", choices=PRECISIONS))
+    sort_interval: int = field(
+        default=25, metadata=option("reorder particles by grid cell every N steps (0: never)", check=at_least(0))
+    )
+    check_interval: int = field(
+        default=16,
+        metadata=option("steps between host checks (clock read and NaN guard)", check=at_least(1)),
+    )
+
+
+@dataclass(frozen=True)
+class Tables:
+    """Every table except [scene], which scene.type selects."""
+
+    eos: EosConfig = field(default=EosConfig(), metadata=option("equation of state"))
+    smoothing: SmoothingConfig = field(default=SmoothingConfig(), metadata=option("smoothing kernel and length"))
+    physics: PhysicsConfig = field(default=PhysicsConfig(), metadata=option("optional physics terms"))
+    integrator: IntegratorConfig = field(default=IntegratorConfig(), metadata=option("time integrator"))
+    time: TimeConfig = field(default=REQUIRED, metadata=option("time span and step"))
+    output: OutputConfig = field(default=OutputConfig(), metadata=option("snapshots"))
+    run: RunConfig = field(default=RunConfig(), metadata=option("device and execution"))
+
+
+@dataclass(frozen=True)
+class Config:
+    scene_type: str
+    scene: Any
+    eos: EosConfig
+    smoothing: SmoothingConfig
+    physics: PhysicsConfig
+    integrator: IntegratorConfig
+    time: TimeConfig
+    output: OutputConfig
+    run: RunConfig
+    name: str = "run"
+    """The config file's stem, used for the default run directory."""
+
+    @property
+    def output_interval(self) -> float:
+        return self.output.interval if self.output.interval is not None else self.time.t_end / 10.0
+
+    def to_dict(self) -> dict:
+        """The resolved config (every default filled in), ready for TOML."""
+        tables = Tables(self.eos, self.smoothing, self.physics, self.integrator, self.time, self.output, self.run)
+        out = {"scene": {"type": self.scene_type, **to_dict(self.scene)}}
+        out.update(to_dict(tables))
+        return out
+
+
+def load_config(source, overrides=(), device: str | None = None, precision: str | None = None) -> Config:
+    """Parse a config from a TOML path or a dict, apply `--set` overrides and CLI flags, validate it all."""
+    from .scenes import SCENES
+
+    if isinstance(source, Config):
+        data = source.to_dict()
+        name = source.name
+    elif isinstance(source, dict):
+        data = copy.deepcopy(source)
+        name = "run"
+    else:
+        data = load_toml(source)
+        name = Path(source).stem
+    for item in overrides:
+        key, sep, raw = item.partition("=")
+        if not sep or not key.strip():
+            raise ConfigError("--set", item, "expected KEY=VALUE, e.g. --set time.t_end=0.1")
+        set_dotted(data, key.strip(), raw.strip())
+    if device is not None:
+        set_dotted(data, "run.device", device)
+    if precision is not None:
+        set_dotted(data, "run.precision", precision)
+
+    scene_data = data.pop("scene", None)
+    if scene_data is None:
+        raise ConfigError("scene", REQUIRED, "a [scene] table", message="config table 'scene' is required")
+    if not isinstance(scene_data, dict):
+        raise ConfigError("scene", scene_data, "expected a table")
+    scene_data = dict(scene_data)
+    scene_type = scene_data.pop("type", None)
+    if scene_type not in SCENES:
+        allowed = "must be one of " + ", ".join(repr(s) for s in SCENES)
+        if scene_type is None:
+            raise ConfigError("scene.type", REQUIRED, allowed, message=f"config key 'scene.type' is required: {allowed}")
+        raise ConfigError("scene.type", scene_type, allowed)
+    scene_cls = SCENES[scene_type].config_class
+    scene = parse(scene_cls, scene_data, prefix="scene")
+    tables = parse(Tables, data)
+    config = Config(scene_type=scene_type, scene=scene, name=name,
+                    **{f.name: getattr(tables, f.name) for f in dataclasses.fields(Tables)})
+    _check_device(config.run.device)
+    return config
+
+
+def _check_device(device: str):
+    import re
+
+    if not (device in ("auto", "cpu", "cuda") or re.fullmatch(r"cuda:\d+", device)):
+        raise ConfigError("run.device", device, "must be auto, cpu, cuda or cuda:N")

@@ -1,0 +1,268 @@
+"""Time integration: leapfrog kick-drift-kick (symplectic; the default without viscosity) and
+second-order Runge-Kutta (midpoint; the default with viscosity), with a CFL time step chosen on the
+device.
+
+Leapfrog (KDK), one force evaluation per step:
+    v += a dt/2;  A += dA/dt dt/2;  x += v dt;  [new a, dA/dt];  v += a dt/2;  A += dA/dt dt/2
+RK2 (midpoint), two evaluations per step, y = (x, v, A):
+    k1 = f(y0);  y_half = y0 + dt/2 k1;  k2 = f(y_half);  y1 = y0 + dt k2
+
+Time step: dt = C_cfl * min_i h_i / v_sig,i (Monaghan 1997), or a fixed dt; in both cases clipped so
+that the step lands exactly on the next stop time (output or end). The clock (t, dt, stop time)
+lives in a float64 device array: the host never reads it inside a step, only between batches.
+"""
+
+import functools
+from dataclasses import dataclass
+
+import numpy as np
+import warp as wp
+
+from .physics import HydroSolver, PhysicsSpec
+from .precision import scalar_type, vector_type
+from .space import space_functions
+from .state import ParticleState
+
+INTEGRATORS = ("leapfrog", "rk2")
+
+# clock layout (float64): time, dt of the current step, stop time, 1.0 when this step lands on it,
+# and the last non-zero dt (steps launched after the stop time is reached have dt = 0)
+TIME, DT, STOP, LANDS, LAST_DT = 0, 1, 2, 3, 4
+
+
+@dataclass(frozen=True)
+class TimeStepControl:
+    cfl: float = 0.25
+    fixed_dt: float | None = None
+    max_dt: float = float("inf")
+
+
+@functools.cache
+def _time_step_kernels(precision: str):
+    scalar = scalar_type(precision)
+
+    @wp.kernel(module="unique", enable_backward=False)
+    def reduce_cfl_time_step(
+        smoothing_length: wp.array(dtype=scalar),
+        signal_velocity: wp.array(dtype=scalar),
+        cfl: wp.float64,
+        candidate: wp.array(dtype=wp.float64),
+    ):
+        i = wp.tid()
+        v_sig = wp.float64(signal_velocity[i])
+        if v_sig > wp.float64(0.0):
+            wp.atomic_min(candidate, 0, cfl * wp.float64(smoothing_length[i]) / v_sig)
+
+    @wp.kernel(module="unique", enable_backward=False)
+    def choose_time_step(
+        candidate: wp.array(dtype=wp.float64), fixed_dt: wp.float64, max_dt: wp.float64,
+        clock: wp.array(dtype=wp.float64),
+    ):
+        dt = fixed_dt
+        if dt <= wp.float64(0.0):
+            dt = wp.min(candidate[0], max_dt)
+        remaining = clock[STOP] - clock[TIME]
+        lands = wp.float64(0.0)
+        if dt >= remaining:
+            dt = wp.max(remaining, wp.float64(0.0))
+            lands = wp.float64(1.0)
+        clock[DT] = dt
+        clock[LANDS] = lands
+        candidate[0] = wp.float64(1.0e300)
+
+    @wp.kernel(module="unique", enable_backward=False)
+    def advance_clock(clock: wp.array(dtype=wp.float64), steps: wp.array(dtype=wp.int64)):
+        if clock[DT] > wp.float64(0.0):
+            steps[0] = steps[0] + wp.int64(1)
+            clock[LAST_DT] = clock[DT]
+        if clock[LANDS] > wp.float64(0.0):
+            clock[TIME] = clock[STOP]
+        else:
+            clock[TIME] = clock[TIME] + clock[DT]
+
+    return reduce_cfl_time_step, choose_time_step, advance_clock
+
+
+@functools.cache
+def _update_kernels(spec: PhysicsSpec, has_entropy_rate: bool):
+    scalar = scalar_type(spec.precision)
+    vec = vector_type(spec.dimension, spec.precision)
+    _, wrap = space_functions(spec.dimension, spec.precision, spec.periodic)
+    frozen_particles = spec.frozen_particles
+    half = scalar(0.5)
+
+    @wp.kernel(module="unique", enable_backward=False)
+    def kick_drift(
+        clock: wp.array(dtype=wp.float64), box_lower: vec, box_length: vec,
+        acceleration: wp.array(dtype=vec), entropy_rate: wp.array(dtype=scalar), frozen: wp.array(dtype=wp.int32),
+        position: wp.array(dtype=vec), velocity: wp.array(dtype=vec), entropy: wp.array(dtype=scalar),
+    ):
+        i = wp.tid()
+        dt = scalar(clock[DT])
+        moving = True
+        if wp.static(frozen_particles):
+            moving = frozen[i] == 0
+        v = velocity[i]
+        if moving:
+            v = v + acceleration[i] * (half * dt)
+            velocity[i] = v
+            if wp.static(has_entropy_rate):
+                entropy[i] = entropy[i] + entropy_rate[i] * (half * dt)
+        position[i] = wrap(position[i] + v * dt, box_lower, box_length)
+
+    @wp.kernel(module="unique", enable_backward=False)
+    def kick(
+        clock: wp.array(dtype=wp.float64),
+        acceleration: wp.array(dtype=vec), entropy_rate: wp.array(dtype=scalar), frozen: wp.array(dtype=wp.int32),
+        velocity: wp.array(dtype=vec), entropy: wp.array(dtype=scalar),
+    ):
+        i = wp.tid()
+        dt = scalar(clock[DT])
+        moving = True
+        if wp.static(frozen_particles):
+            moving = frozen[i] == 0
+        if moving:
+            velocity[i] = velocity[i] + acceleration[i] * (half * dt)
+            if wp.static(has_entropy_rate):
+                entropy[i] = entropy[i] + entropy_rate[i] * (half * dt)
+
+    @wp.kernel(module="unique", enable_backward=False)
+    def rk2_predict(
+        clock: wp.array(dtype=wp.float64), box_lower: vec, box_length: vec,
+        acceleration: wp.array(dtype=vec), entropy_rate: wp.array(dtype=scalar), frozen: wp.array(dtype=wp.int32),
+        position: wp.array(dtype=vec), velocity: wp.array(dtype=vec), entropy: wp.array(dtype=scalar),
+        start_position: wp.array(dtype=vec), start_velocity: wp.array(dtype=vec), start_entropy: wp.array(dtype=scalar),
+    ):
+        i = wp.tid()
+        dt = scalar(clock[DT])
+        x = position[i]
+        v = velocity[i]
+        start_position[i] = x
+        start_velocity[i] = v
+        start_entropy[i] = entropy[i]
+        moving = True
+        if wp.static(frozen_particles):
+            moving = frozen[i] == 0
+        position[i] = wrap(x + v * (half * dt), box_lower, box_length)
+        if moving:
+            velocity[i] = v + acceleration[i] * (half * dt)
+            if wp.static(has_entropy_rate):
+                entropy[i] = entropy[i] + entropy_rate[i] * (half * dt)
+
+    @wp.kernel(module="unique", enable_backward=False)
+    def rk2_correct(
+        clock: wp.array(dtype=wp.float64), box_lower: vec, box_length: vec,
+        acceleration: wp.array(dtype=vec), entropy_rate: wp.array(dtype=scalar), frozen: wp.array(dtype=wp.int32),
+        position: wp.array(dtype=vec), velocity: wp.array(dtype=vec), entropy: wp.array(dtype=scalar),
+        start_position: wp.array(dtype=vec), start_velocity: wp.array(dtype=vec), start_entropy: wp.array(dtype=scalar),
+    ):
+        i = wp.tid()
+        dt = scalar(clock[DT])
+        moving = True
+        if wp.static(frozen_particles):
+            moving = frozen[i] == 0
+        v_mid = velocity[i]
+        position[i] = wrap(start_position[i] + v_mid * dt, box_lower, box_length)
+        if moving:
+            velocity[i] = start_velocity[i] + acceleration[i] * dt
+            if wp.static(has_entropy_rate):
+                entropy[i] = start_entropy[i] + entropy_rate[i] * dt
+
+    return kick_drift, kick, rk2_predict, rk2_correct
+
+
+class Integrator:
+    """Advances a ParticleState with one HydroSolver; `scheme` is "leapfrog" or "rk2"."""
+
+    def __init__(self, scheme: str, solver: HydroSolver, state: ParticleState, control: TimeStepControl,
+                 sort_interval: int = 0):
+        if scheme not in INTEGRATORS:
+            raise ValueError(f"integrator {scheme!r}: must be one of {', '.join(INTEGRATORS)}")
+        if scheme == "rk2" and state.start_position is None:
+            raise ValueError("rk2 needs a state allocated with rk2=True")
+        self.scheme = scheme
+        self.solver = solver
+        self.state = state
+        self.control = control
+        self.sort_interval = int(sort_interval)
+        self.device = state.device
+        spec = solver.spec
+        vec = vector_type(spec.dimension, spec.precision)
+        self.box_lower = vec(*solver.domain.lower)
+        self.box_length = vec(*solver.domain.lengths)
+        self._reduce_dt, self._choose_dt, self._advance = _time_step_kernels(spec.precision)
+        self._kick_drift, self._kick, self._predict, self._correct = _update_kernels(
+            spec, state.entropy_rate is not None
+        )
+        self.clock = wp.zeros(5, dtype=wp.float64, device=self.device)
+        self.steps = wp.zeros(1, dtype=wp.int64, device=self.device)
+        self.dt_candidate = wp.full(1, 1.0e300, dtype=wp.float64, device=self.device)
+        self._sort_scratch = {}
+        self._launched_steps = 0
+        self.derived_fields_current = False
+
+    def set_clock(self, time: float, stop: float):
+        self.clock.assign(np.array([time, 0.0, stop, 0.0, 0.0], dtype=np.float64))
+
+    def set_stop(self, stop: float):
+        self.clock[STOP : STOP + 1].fill_(stop)
+
+    def initialize(self):
+        """Sort, then compute density, forces and signal velocities of the initial state."""
+        if self.sort_interval > 0:
+            self.solver.sort_particles(self.state, self._sort_scratch)
+        self.solver.evaluate(self.state)
+        self.derived_fields_current = True
+
+    def _choose_time_step(self):
+        s = self.state
+        fixed = self.control.fixed_dt if self.control.fixed_dt is not None else 0.0
+        if fixed <= 0.0:
+            wp.launch(self._reduce_dt, dim=s.particle_count,
+                      inputs=[s.smoothing_length, s.signal_velocity, float(self.control.cfl)],
+                      outputs=[self.dt_candidate], device=self.device)
+        wp.launch(self._choose_dt, dim=1, inputs=[self.dt_candidate, float(fixed), float(self.control.max_dt)],
+                  outputs=[self.clock], device=self.device)
+
+    def _sort_due(self) -> bool:
+        return self.sort_interval > 0 and self._launched_steps % self.sort_interval == 0
+
+    def step(self):
+        """Launch one step (no host synchronisation)."""
+        s = self.state
+        self._launched_steps += 1
+        if self.scheme == "leapfrog":
+            self._choose_time_step()
+            wp.launch(self._kick_drift, dim=s.particle_count,
+                      inputs=[self.clock, self.box_lower, self.box_length, s.acceleration, s.entropy_rate, s.frozen],
+                      outputs=[s.position, s.velocity, s.entropy], device=self.device)
+            if self._sort_due():
+                self.solver.sort_particles(s, self._sort_scratch)
+            self.solver.evaluate(s)
+            wp.launch(self._kick, dim=s.particle_count,
+                      inputs=[self.clock, s.acceleration, s.entropy_rate, s.frozen],
+                      outputs=[s.velocity, s.entropy], device=self.device)
+            # Density and pressure were computed at the new positions with the pre-kick entropy;
+            # entropy changes only through viscosity, so they are current unless it is enabled.
+            self.derived_fields_current = s.entropy_rate is None
+        else:
+            if self._sort_due():
+                self.solver.sort_particles(s, self._sort_scratch)
+            if not self.derived_fields_current or self._sort_due():
+                self.solver.evaluate(s)
+            self._choose_time_step()
+            start = [s.start_position, s.start_velocity, s.start_entropy]
+            inputs = [self.clock, self.box_lower, self.box_length, s.acceleration, s.entropy_rate, s.frozen]
+            wp.launch(self._predict, dim=s.particle_count, inputs=inputs,
+                      outputs=[s.position, s.velocity, s.entropy] + start, device=self.device)
+            self.solver.evaluate(s)
+            wp.launch(self._correct, dim=s.particle_count, inputs=inputs,
+                      outputs=[s.position, s.velocity, s.entropy] + start, device=self.device)
+            self.derived_fields_current = False
+        wp.launch(self._advance, dim=1, inputs=[self.clock, self.steps], device=self.device)
+
+    def refresh_derived_fields(self):
+        """Make density, pressure, sound speed, accelerations and signal velocities match the state."""
+        if not self.derived_fields_current:
+            self.solver.evaluate(self.state)
+            self.derived_fields_current = True

@@ -1,0 +1,219 @@
+"""The output directory of one simulation run.
+
+Layout::
+
+    <run>/sim.pvd                       time series index, open this in ParaView
+    <run>/snapshots/snapshot_00000.vtp  one file per output time
+    <run>/config.toml                   the configuration the run used
+    <run>/metadata.json                 versions, device, precision, git revision
+    <run>/totals.csv                    one row of conserved totals per output
+
+Every file is written so that a crash leaves it usable: snapshots, the
+``.pvd``, the config and the metadata are replaced atomically (temporary file
++ ``os.replace``), and ``totals.csv`` is appended, flushed and fsynced one row
+at a time.
+
+A non-empty directory is only reused with ``overwrite=True``, and even then
+only files warp_sph writes are removed (see :data:`OWNED_FILES`); anything
+else the user keeps in the directory survives.
+"""
+
+from __future__ import annotations
+
+import csv
+import datetime as _dt
+import io
+import json
+import os
+import subprocess
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import tomli_w
+
+from warp_sph.io import vtk
+from warp_sph.io.pvd import PvdCollection
+from warp_sph.io.vtk import TMP_MARKER, atomic_output
+
+__all__ = ["OWNED_FILES", "RunDirectory"]
+
+PVD_NAME = "sim.pvd"
+SNAPSHOT_DIR = "snapshots"
+CONFIG_NAME = "config.toml"
+METADATA_NAME = "metadata.json"
+TOTALS_NAME = "totals.csv"
+
+# Top-level glob patterns removed by overwrite=True. The snapshots/ folder is
+# cleaned of *.vtp (and temporaries) and removed only if that empties it.
+OWNED_FILES = ("*.vtp", "*.pvd", CONFIG_NAME, METADATA_NAME, TOTALS_NAME, f".*{TMP_MARKER}*")
+
+
+def _git_revision() -> str | None:
+    """``git rev-parse HEAD`` in the current directory, or None; never raises."""
+    try:
+        res = subprocess.run(
+            ["git", "rev-parse", "HEAD"],
+            capture_output=True,
+            text=True,
+            timeout=10,
+            check=False,
+        )
+    except (OSError, subprocess.SubprocessError, ValueError):
+        return None
+    rev = res.stdout.strip()
+    return rev if res.returncode == 0 and rev else None
+
+
+def _package_version() -> str:
+    try:
+        from importlib.metadata import PackageNotFoundError, version
+
+        return version("warp-sph")
+    except PackageNotFoundError:
+        return "unknown"
+    except Exception:  # broken metadata must not stop a run
+        return "unknown"
+
+
+def _json_default(obj: Any) -> Any:
+    # Callers naturally pass numpy scalars/arrays and paths in the metadata.
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, os.PathLike):
+        return os.fspath(obj)
+    raise TypeError(f"metadata value of type {type(obj).__name__} is not JSON serialisable")
+
+
+def _format_total(key: str, value: Any) -> str:
+    if isinstance(value, (bool, np.bool_)):
+        return str(int(value))
+    if isinstance(value, (int, np.integer)):
+        return str(int(value))
+    try:
+        return repr(float(value))  # shortest string that round-trips exactly
+    except (TypeError, ValueError):
+        raise ValueError(f"totals column {key!r}: value {value!r} is not a number") from None
+
+
+class RunDirectory:
+    """Create (or, with ``overwrite=True``, clean and reuse) a run directory."""
+
+    def __init__(self, path: str | os.PathLike, overwrite: bool = False):
+        self._path = Path(path).absolute()
+        if self._path.exists() and not self._path.is_dir():
+            raise FileExistsError(f"output path {str(self._path)!r} exists and is not a directory; choose another --out")
+        if self._path.is_dir() and any(self._path.iterdir()):
+            if not overwrite:
+                raise FileExistsError(
+                    f"output directory {str(self._path)!r} already exists and is not empty; "
+                    f"pass --overwrite to replace its warp_sph output, or choose another --out"
+                )
+            self._remove_owned_files()
+        self._path.mkdir(parents=True, exist_ok=True)
+        self._snapshot_dir = self._path / SNAPSHOT_DIR
+        self._pvd = PvdCollection(self._path / PVD_NAME)
+        self._totals_keys: list[str] | None = None
+
+    def _remove_owned_files(self) -> None:
+        # Only regular files (or symlinks, which unlink removes without
+        # following) matching our names; user files and directories stay.
+        for pattern in OWNED_FILES:
+            for p in self._path.glob(pattern):
+                if p.is_symlink() or p.is_file():
+                    p.unlink()
+        snap = self._path / SNAPSHOT_DIR
+        if snap.is_dir() and not snap.is_symlink():
+            for p in list(snap.glob("*.vtp")) + list(snap.glob(f".*{TMP_MARKER}*")):
+                if p.is_symlink() or p.is_file():
+                    p.unlink()
+            if not any(snap.iterdir()):
+                snap.rmdir()
+
+    @property
+    def path(self) -> Path:
+        return self._path
+
+    @property
+    def pvd_path(self) -> Path:
+        return self._pvd.path
+
+    @property
+    def pvd(self) -> PvdCollection:
+        return self._pvd
+
+    def write_config(self, config: Mapping[str, Any]) -> Path:
+        """Write ``config.toml`` (atomically) and return its path."""
+        data = tomli_w.dumps(dict(config)).encode("utf-8")
+        out = self._path / CONFIG_NAME
+        with atomic_output(out) as tmp:
+            tmp.write_bytes(data)
+        return out
+
+    def write_metadata(self, info: Mapping[str, Any]) -> Path:
+        """Write ``metadata.json`` (atomically, indent 2) and return its path.
+
+        Adds ``warp_sph_version``, ``created`` (ISO 8601 UTC) and
+        ``git_revision`` (of the current working directory, None outside a git
+        repository); keys given in ``info`` take precedence.
+        """
+        meta = {
+            "warp_sph_version": _package_version(),
+            "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+            "git_revision": _git_revision(),
+            **info,
+        }
+        data = (json.dumps(meta, indent=2, default=_json_default, allow_nan=True) + "\n").encode("utf-8")
+        out = self._path / METADATA_NAME
+        with atomic_output(out) as tmp:
+            tmp.write_bytes(data)
+        return out
+
+    def write_snapshot(self, index: int, time: float, positions, point_data) -> Path:
+        """Write ``snapshots/snapshot_{index:05d}.vtp``, add it to ``sim.pvd``, return its path."""
+        index = int(index)
+        if index < 0:
+            raise ValueError(f"snapshot index must be >= 0; got {index}")
+        self._snapshot_dir.mkdir(exist_ok=True)
+        out = self._snapshot_dir / f"snapshot_{index:05d}.vtp"
+        vtk.write_snapshot(out, positions, point_data, time)
+        self._pvd.add(time, out)
+        return out
+
+    def append_totals(self, row: Mapping[str, Any]) -> None:
+        """Append one row to ``totals.csv``; flushed and fsynced before returning.
+
+        The first row fixes the header (its key order); later rows must have
+        the same keys (in any order) or ValueError is raised and nothing is
+        written.
+        """
+        if not row:
+            raise ValueError("totals row is empty")
+        if self._totals_keys is None:
+            if not all(isinstance(k, str) and k for k in row):
+                raise ValueError(f"totals column names must be non-empty strings; got {list(row)}")
+            keys = list(row)
+            header = keys
+        else:
+            keys = self._totals_keys
+            if set(row) != set(keys):
+                missing = [k for k in keys if k not in row]
+                extra = [k for k in row if k not in keys]
+                raise ValueError(f"totals row keys differ from the header: missing {missing}, unexpected {extra}")
+            header = None
+        values = [_format_total(k, row[k]) for k in keys]
+
+        buf = io.StringIO()
+        writer = csv.writer(buf, lineterminator="\n")
+        if header is not None:
+            writer.writerow(header)
+        writer.writerow(values)
+        # "w" on the first row: a fresh RunDirectory owns totals.csv.
+        with open(self._path / TOTALS_NAME, "w" if header is not None else "a", encoding="utf-8", newline="") as f:
+            f.write(buf.getvalue())
+            f.flush()
+            os.fsync(f.fileno())
+        self._totals_keys = keys

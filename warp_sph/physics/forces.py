@@ -1,0 +1,104 @@
+"""Sweep 2: momentum equation, viscous entropy generation and signal velocity (one pass).
+
+    dv_i/dt = -sum_j m_j [ P_i/rho_i^2 grad_i W(r_ij, h_i) + P_j/rho_j^2 grad_i W(r_ij, h_j)
+                           + Pi_ij grad_i W_ij(mean) ]
+    dA_i/dt = 1/2 (gamma - 1) / rho_i^(gamma - 1) sum_j m_j Pi_ij v_ij . grad_i W_ij(mean)
+with grad_i W_ij(mean) = (grad_i W(r_ij, h_i) + grad_i W(r_ij, h_j)) / 2.
+
+For one h this is exactly dv_i/dt = -sum_j m_j (P_i/rho_i^2 + P_j/rho_j^2 + Pi_ij) grad_i W_ij of
+Springel (2010, ARA&A 48, 391). With per-particle h the pressure term is written with each particle's
+own kernel (Springel & Hernquist 2002 with f_i = 1): it is the form consistent with the density sum,
+so the pairwise forces stay antisymmetric (momentum exact) and dE/dt = 0 without viscosity.
+The signal velocity v_sig,i = max_j (c_i + c_j - 3 min(w_ij, 0)) (Monaghan 1997) sets the time step.
+"""
+
+import functools
+
+import warp as wp
+
+from ..neighbors import grid_point_function
+from ..precision import scalar_type, vector_type
+from ..smoothing import get_smoothing_kernel
+from ..space import space_functions
+from .spec import PhysicsSpec, physics_parameters_type
+from .viscosity import viscosity_function
+
+
+@functools.cache
+def force_kernel(spec: PhysicsSpec):
+    scalar = scalar_type(spec.precision)
+    vec = vector_type(spec.dimension, spec.precision)
+    params_type = physics_parameters_type(spec.dimension, spec.precision)
+    smoothing = get_smoothing_kernel(spec.smoothing_kernel)
+    _, kernel_derivative = smoothing.warp_functions(spec.dimension, spec.precision)
+    displacement, _ = space_functions(spec.dimension, spec.precision, spec.periodic)
+    grid_point = grid_point_function(spec.dimension, spec.precision)
+    support = scalar(smoothing.support)
+    zero = scalar(0.0)
+    one = scalar(1.0)
+    half = scalar(0.5)
+    three = scalar(3.0)
+    viscous = spec.viscosity is not None
+    pi_ij = viscosity_function(spec.viscosity, spec.precision) if viscous else None
+
+    @wp.kernel(module="unique", enable_backward=False)
+    def compute_forces(
+        grid: wp.uint64,
+        params: params_type,
+        position: wp.array(dtype=vec),
+        velocity: wp.array(dtype=vec),
+        mass: wp.array(dtype=scalar),
+        smoothing_length: wp.array(dtype=scalar),
+        density: wp.array(dtype=scalar),
+        pressure: wp.array(dtype=scalar),
+        sound_speed: wp.array(dtype=scalar),
+        acceleration: wp.array(dtype=vec),
+        signal_velocity: wp.array(dtype=scalar),
+        entropy_rate: wp.array(dtype=scalar),
+    ):
+        i = wp.hash_grid_point_id(grid, wp.tid())
+        x_i = position[i]
+        v_i = velocity[i]
+        h_i = smoothing_length[i]
+        rho_i = density[i]
+        c_i = sound_speed[i]
+        p_over_rho2_i = pressure[i] / (rho_i * rho_i)
+        accel = vec()
+        heating = zero
+        v_sig_max = c_i
+        query = wp.hash_grid_query(
+            grid, grid_point(x_i, params.grid_lower, params.grid_scale), params.query_radius
+        )
+        for j in query:
+            if j != i:
+                d = displacement(x_i, position[j], params.box_length)
+                r = wp.length(d)
+                h_j = smoothing_length[j]
+                # r == 0 (coincident particles) has no direction and zero kernel gradient.
+                if r < support * wp.max(h_i, h_j) and r > zero:
+                    unit = d / r
+                    dw_i = kernel_derivative(r, h_i)
+                    dw_j = kernel_derivative(r, h_j)
+                    rho_j = density[j]
+                    m_j = mass[j]
+                    c_j = sound_speed[j]
+                    w = wp.dot(v_i - velocity[j], unit)
+                    scale = p_over_rho2_i * dw_i + pressure[j] / (rho_j * rho_j) * dw_j
+                    approaching = wp.min(w, zero)
+                    v_sig_max = wp.max(v_sig_max, c_i + c_j - three * approaching)
+                    if wp.static(viscous):
+                        if w < zero:
+                            dw_mean = half * (dw_i + dw_j)
+                            visc = pi_ij(
+                                w, r, half * (h_i + h_j), c_i, c_j, rho_i, rho_j,
+                                params.viscosity_alpha, params.viscosity_beta, params.viscosity_epsilon,
+                            )
+                            scale += visc * dw_mean
+                            heating += m_j * visc * w * dw_mean
+                    accel -= (m_j * scale) * unit
+        acceleration[i] = accel
+        signal_velocity[i] = v_sig_max
+        if wp.static(viscous):
+            entropy_rate[i] = half * (params.gamma - one) / wp.pow(rho_i, params.gamma - one) * heating
+
+    return compute_forces

@@ -1,0 +1,52 @@
+"""Compile-time choices of a run and the runtime parameter struct of its kernels."""
+
+import functools
+from dataclasses import dataclass
+
+import warp as wp
+
+from ..precision import grid_vector_type, scalar_type, vector_type
+
+VISCOSITY_MODELS = ("monaghan_gingold", "signal_velocity")
+
+
+@dataclass(frozen=True)
+class PhysicsSpec:
+    """Everything that changes the generated code. Hashable: it keys the kernel caches."""
+
+    dimension: int
+    precision: str
+    smoothing_kernel: str
+    periodic: tuple[bool, ...]
+    viscosity: str | None
+    """None, or one of VISCOSITY_MODELS."""
+    frozen_particles: bool
+    """Buffer particles that keep their velocity and entropy (shock-tube ends)."""
+
+    def __post_init__(self):
+        if self.viscosity is not None and self.viscosity not in VISCOSITY_MODELS:
+            raise ValueError(f"viscosity model {self.viscosity!r}: must be one of {', '.join(VISCOSITY_MODELS)}")
+        if len(self.periodic) != self.dimension:
+            raise ValueError("periodic must have one flag per dimension")
+
+
+@functools.cache
+def physics_parameters_type(dimension: int, precision: str):
+    """A wp.struct of the runtime parameters shared by the sweeps (values may change without recompiling)."""
+    scalar = scalar_type(precision)
+    vec = vector_type(dimension, precision)
+    grid_vec = grid_vector_type(precision)
+
+    @wp.struct
+    class PhysicsParameters:
+        gamma: scalar
+        viscosity_alpha: scalar
+        viscosity_beta: scalar
+        viscosity_epsilon: scalar
+        box_lower: vec
+        box_length: vec
+        grid_lower: grid_vec
+        grid_scale: grid_vec
+        query_radius: scalar
+
+    return PhysicsParameters

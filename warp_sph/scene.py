@@ -1,0 +1,63 @@
+"""Scene: a validated config turned into initial conditions and solver options.
+
+config (TOML) -> Config (validated) -> Scene (particles + options) -> Simulation.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .config import Config, load_config
+from .schema import ConfigError
+from .simulation import InitialConditions, SolverOptions, ViscosityOptions
+
+
+@dataclass
+class Scene:
+    config: Config
+    initial_conditions: InitialConditions
+    solver_options: SolverOptions
+    description: str = ""
+    exact_solution: object | None = None
+    """An object with sample(x, t) -> (density, velocity, pressure), for 1D scenes that have one."""
+    info: dict = field(default_factory=dict)
+
+
+def solver_options(config: Config) -> SolverOptions:
+    viscosity = config.physics.viscosity
+    return SolverOptions(
+        gamma=config.eos.gamma,
+        smoothing_kernel=config.smoothing.kernel,
+        viscosity=None
+        if viscosity is None
+        else ViscosityOptions(viscosity.model, viscosity.alpha, viscosity.beta, viscosity.epsilon),
+        integrator=config.integrator.scheme,
+        cfl=config.time.cfl,
+        fixed_dt=config.time.dt,
+        precision=config.run.precision,
+        sort_interval=config.run.sort_interval,
+        check_interval=config.run.check_interval,
+    )
+
+
+def smoothing_lengths(config: Config, masses: np.ndarray, densities: np.ndarray, dimension: int) -> np.ndarray:
+    """h per particle from the smoothing table: eta (m / rho)^(1/d), per particle or its maximum for all."""
+    s = config.smoothing
+    spacing = (np.asarray(masses) / np.asarray(densities)) ** (1.0 / dimension)
+    if s.h_mode == "per_particle":
+        if s.h is not None:
+            raise ConfigError("smoothing.h", s.h, "only allowed with smoothing.h_mode = 'uniform'")
+        return s.eta * spacing
+    h = s.h if s.h is not None else s.eta * float(spacing.max())
+    return np.full(len(masses), h)
+
+
+def build_scene(config: Config) -> Scene:
+    from .scenes import SCENES
+
+    return SCENES[config.scene_type].build(config)
+
+
+__all__ = ["Scene", "build_scene", "load_config", "smoothing_lengths", "solver_options"]

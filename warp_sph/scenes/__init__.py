@@ -1,0 +1,20 @@
+"""Scene types: each turns its `[scene]` table into particles (see `warp-sph scenes`)."""
+
+from dataclasses import dataclass
+from typing import Callable
+
+from . import kelvin_helmholtz, riemann_1d, sedov
+
+
+@dataclass(frozen=True)
+class SceneType:
+    name: str
+    description: str
+    config_class: type
+    build: Callable
+
+
+SCENES: dict[str, SceneType] = {
+    module.NAME: SceneType(module.NAME, module.DESCRIPTION, module.SceneConfig, module.build)
+    for module in (riemann_1d, kelvin_helmholtz, sedov)
+}

@@ -1,0 +1,93 @@
+"""2D Kelvin-Helmholtz instability of McNally, Lyra & Passy (2012, ApJS 201, 18).
+
+Periodic unit square, uniform pressure, a dense central strip 0.25 < y < 0.75 moving against the
+outer gas, interfaces smoothed over a length L, seeded with v_y = A sin(2 pi n x). Particles: one
+square lattice per region (spacing 1/resolution outside, 1/(resolution sqrt(rho_2/rho_1)) inside,
+rounded so rows tile the box), and masses m_i = rho(y_i) * cell area so the smooth density profile
+is represented with nearly equal masses.
+"""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..schema import at_least, option, positive
+from ..space import Domain
+
+NAME = "kelvin_helmholtz"
+DESCRIPTION = "2D Kelvin-Helmholtz instability (McNally, Lyra & Passy 2012), periodic unit square"
+
+
+@dataclass(frozen=True)
+class SceneConfig:
+    resolution: int = field(default=128, metadata=option("particles per unit length in the outer gas", check=at_least(8)))
+    density_outer: float = field(default=1.0, metadata=option("rho_1, outside the strip", check=positive))
+    density_inner: float = field(default=2.0, metadata=option("rho_2, in the strip 0.25 < y < 0.75", check=positive))
+    velocity_outer: float = field(default=0.5, metadata=option("U_1", unit="length/time"))
+    velocity_inner: float = field(default=-0.5, metadata=option("U_2", unit="length/time"))
+    pressure: float = field(default=2.5, metadata=option("uniform pressure", check=positive))
+    interface_width: float = field(default=0.025, metadata=option("smoothing length L of the interfaces", check=positive))
+    perturbation: float = field(default=0.01, metadata=option("amplitude of the seed v_y", unit="length/time"))
+    wavenumber: int = field(default=2, metadata=option("seed v_y = A sin(2 pi n x): n", check=at_least(1)))
+
+
+def profile(s: SceneConfig, y: np.ndarray):
+    """(density, v_x) of McNally et al. (2012) eq. 1-4 at heights y in [0, 1)."""
+    rho_m = 0.5 * (s.density_outer - s.density_inner)
+    u_m = 0.5 * (s.velocity_outer - s.velocity_inner)
+    L = s.interface_width
+    rho = np.empty_like(y)
+    vx = np.empty_like(y)
+    bands = (
+        (y < 0.25, s.density_outer - rho_m * np.exp((y - 0.25) / L), s.velocity_outer - u_m * np.exp((y - 0.25) / L)),
+        ((y >= 0.25) & (y < 0.5), s.density_inner + rho_m * np.exp((0.25 - y) / L), s.velocity_inner + u_m * np.exp((0.25 - y) / L)),
+        ((y >= 0.5) & (y < 0.75), s.density_inner + rho_m * np.exp((y - 0.75) / L), s.velocity_inner + u_m * np.exp((y - 0.75) / L)),
+        (y >= 0.75, s.density_outer - rho_m * np.exp((0.75 - y) / L), s.velocity_outer - u_m * np.exp((0.75 - y) / L)),
+    )
+    for mask, r, v in bands:
+        rho[mask] = r[mask]
+        vx[mask] = v[mask]
+    return rho, vx
+
+
+def _lattice(count_x: int, y_lo: float, y_hi: float, rows: int):
+    dx = 1.0 / count_x
+    dy = (y_hi - y_lo) / rows
+    xs = (np.arange(count_x) + 0.5) * dx
+    ys = y_lo + (np.arange(rows) + 0.5) * dy
+    # Offset alternate rows by half a spacing: a hexagonal-like packing is more stable than square.
+    X = xs[None, :] + 0.5 * dx * (np.arange(rows)[:, None] % 2)
+    Y = np.broadcast_to(ys[:, None], X.shape)
+    return np.stack([X.ravel() % 1.0, Y.ravel()], axis=1), dx * dy
+
+
+def build(config):
+    from ..scene import Scene, smoothing_lengths, solver_options
+    from ..simulation import InitialConditions
+
+    s = config.scene
+    n_outer = s.resolution
+    n_inner = int(round(n_outer * np.sqrt(s.density_inner / s.density_outer)))
+    # Even row counts keep the staggered rows periodic in y.
+    rows_outer = max(2, 2 * int(round(0.25 * n_outer / 2)))
+    rows_inner = max(2, 2 * int(round(0.5 * n_inner / 2)))
+    parts = [
+        _lattice(n_outer, 0.0, 0.25, rows_outer),
+        _lattice(n_inner, 0.25, 0.75, rows_inner),
+        _lattice(n_outer, 0.75, 1.0, rows_outer),
+    ]
+    positions = np.concatenate([p for p, _ in parts])
+    cell_area = np.concatenate([np.full(len(p), a) for p, a in parts])
+    density, vx = profile(s, positions[:, 1])
+    masses = density * cell_area
+    vy = s.perturbation * np.sin(2.0 * np.pi * s.wavenumber * positions[:, 0])
+    gamma = config.eos.gamma
+    initial = InitialConditions(
+        positions=positions,
+        velocities=np.stack([vx, vy], axis=1),
+        masses=masses,
+        entropies=np.full(len(positions), s.pressure) / density**gamma,
+        smoothing_lengths=smoothing_lengths(config, masses, density, 2),
+        domain=Domain((0.0, 0.0), (1.0, 1.0), (True, True)),
+    )
+    return Scene(config, initial, solver_options(config), DESCRIPTION)

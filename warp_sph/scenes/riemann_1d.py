@@ -1,0 +1,92 @@
+"""1D Riemann problem (Sod 1978; Toro 2009, ch. 4): two uniform states meeting at x0.
+
+Particles have equal masses m = rho_L / resolution, so the right state's spacing is m / rho_R.
+Boundaries: open, with frozen buffer particles beyond each end of `domain` (4 interaction radii of
+the largest h): they keep their state and move with their initial velocity, so particles inside the
+domain always see a full neighbourhood and the waves never meet an edge before leaving the domain.
+Vacuum states (density 0) cannot be represented by particles and are rejected.
+"""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..analysis.riemann import ExactRiemannSolution, RiemannState
+from ..schema import REQUIRED, ConfigError, at_least, increasing, option, positive
+from ..smoothing import get_smoothing_kernel
+from ..space import Domain
+
+NAME = "riemann_1d"
+DESCRIPTION = "1D Riemann problem (Sod and Toro's tests): left/right states, frozen buffers at the ends"
+BUFFER_RADII = 4.0
+
+
+@dataclass(frozen=True)
+class FluidState:
+    density: float = field(default=REQUIRED, metadata=option("mass density", unit="mass/length", check=positive))
+    velocity: float = field(default=0.0, metadata=option("x velocity", unit="length/time"))
+    pressure: float = field(default=REQUIRED, metadata=option("pressure", unit="pressure", check=at_least(0.0)))
+
+
+@dataclass(frozen=True)
+class SceneConfig:
+    left: FluidState = field(default=REQUIRED, metadata=option("state for x < x0"))
+    right: FluidState = field(default=REQUIRED, metadata=option("state for x > x0"))
+    x0: float = field(default=0.5, metadata=option("initial discontinuity", unit="length"))
+    resolution: int = field(
+        default=400, metadata=option("particles per unit length in the left state", unit="1/length", check=positive)
+    )
+    domain: tuple[float, float] = field(
+        default=(0.0, 1.0), metadata=option("[x_min, x_max] of the live particles", unit="length", check=increasing)
+    )
+
+
+def build(config):
+    from ..scene import Scene, smoothing_lengths, solver_options
+    from ..simulation import InitialConditions
+
+    s = config.scene
+    x_min, x_max = s.domain
+    if not x_min < s.x0 < x_max:
+        raise ConfigError("scene.x0", s.x0, f"must lie inside scene.domain ({x_min}, {x_max})")
+    gamma = config.eos.gamma
+    mass = s.left.density / s.resolution
+    spacing_left = mass / s.left.density
+    spacing_right = mass / s.right.density
+    kernel = get_smoothing_kernel(config.smoothing.kernel)
+    # The buffer must hold a full neighbourhood for any h the smoothing table can produce.
+    h_guess = config.smoothing.h or config.smoothing.eta * max(spacing_left, spacing_right)
+    buffer = BUFFER_RADII * kernel.support * h_guess
+    count_left = int(np.floor((s.x0 - x_min + buffer) / spacing_left))
+    count_right = int(np.floor((x_max - s.x0 + buffer) / spacing_right))
+    x_left = s.x0 - (np.arange(count_left)[::-1] + 0.5) * spacing_left
+    x_right = s.x0 + (np.arange(count_right) + 0.5) * spacing_right
+    x = np.concatenate([x_left, x_right])
+    is_left = x < s.x0
+    density = np.where(is_left, s.left.density, s.right.density)
+    pressure = np.where(is_left, s.left.pressure, s.right.pressure)
+    velocity = np.where(is_left, s.left.velocity, s.right.velocity)
+    masses = np.full(len(x), mass)
+    h = smoothing_lengths(config, masses, density, 1)
+    frozen = (x < x_min) | (x > x_max)
+    # The grid box covers the buffers plus room for them to drift during the run.
+    drift = config.time.t_end * max(abs(s.left.velocity), abs(s.right.velocity))
+    margin = kernel.support * float(h.max()) + drift
+    domain = Domain((float(x.min() - margin),), (float(x.max() + margin),), (False,))
+    initial = InitialConditions(
+        positions=x.reshape(-1, 1),
+        velocities=velocity.reshape(-1, 1),
+        masses=masses,
+        entropies=pressure / density**gamma,
+        smoothing_lengths=h,
+        domain=domain,
+        frozen=frozen,
+    )
+    exact = ExactRiemannSolution(
+        RiemannState(s.left.density, s.left.velocity, s.left.pressure),
+        RiemannState(s.right.density, s.right.velocity, s.right.pressure),
+        gamma,
+        s.x0,
+    )
+    return Scene(config, initial, solver_options(config), DESCRIPTION, exact_solution=exact,
+                 info={"live_domain": (x_min, x_max)})

@@ -1,0 +1,61 @@
+"""Sedov-Taylor point explosion (Sedov 1959) in 2D or 3D, in a periodic box of uniform gas.
+
+Energy E is deposited in the particles within one kernel support of the box centre, weighted by
+the kernel, on top of a cold ambient pressure. The shock radius follows
+R(t) = xi0 (E t^2 / rho0)^(1/(2+d)) until it nears the box faces (xi0 in ../shared/REFERENCES.md).
+Particles start on a cubic lattice of `resolution` per unit length.
+"""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..schema import option, positive
+from ..smoothing import get_smoothing_kernel
+from ..space import Domain
+
+NAME = "sedov"
+DESCRIPTION = "Sedov-Taylor blast wave in a periodic 2D/3D box"
+
+
+@dataclass(frozen=True)
+class SceneConfig:
+    dimension: int = field(default=3, metadata=option("2 (cylindrical blast) or 3 (spherical)", choices=(2, 3)))
+    resolution: int = field(default=32, metadata=option("particles per unit length", check=positive))
+    box_size: float = field(default=1.0, metadata=option("side of the periodic box", unit="length", check=positive))
+    density: float = field(default=1.0, metadata=option("ambient density rho0", check=positive))
+    pressure: float = field(default=1.0e-5, metadata=option("ambient pressure", check=positive))
+    energy: float = field(default=1.0, metadata=option("blast energy E", unit="energy", check=positive))
+
+
+def build(config):
+    from ..scene import Scene, smoothing_lengths, solver_options
+    from ..simulation import InitialConditions
+
+    s = config.scene
+    d = s.dimension
+    spacing = s.box_size / s.resolution
+    axis = (np.arange(s.resolution) + 0.5) * spacing
+    grids = np.meshgrid(*([axis] * d), indexing="ij")
+    positions = np.stack([g.ravel() for g in grids], axis=1)
+    count = len(positions)
+    masses = np.full(count, s.density * spacing**d)
+    density = np.full(count, s.density)
+    h = smoothing_lengths(config, masses, density, d)
+    gamma = config.eos.gamma
+    kernel = get_smoothing_kernel(config.smoothing.kernel)
+    centre = np.full(d, 0.5 * s.box_size)
+    r = np.linalg.norm(positions - centre, axis=1)
+    weights, _ = kernel.evaluate(r, h, d)
+    weights = np.where(r < kernel.support * h, weights, 0.0)
+    internal = s.pressure / ((gamma - 1.0) * s.density) + s.energy * weights / np.sum(weights * masses)
+    entropies = (gamma - 1.0) * internal / s.density ** (gamma - 1.0)
+    initial = InitialConditions(
+        positions=positions,
+        velocities=np.zeros((count, d)),
+        masses=masses,
+        entropies=entropies,
+        smoothing_lengths=h,
+        domain=Domain((0.0,) * d, (s.box_size,) * d, (True,) * d),
+    )
+    return Scene(config, initial, solver_options(config), DESCRIPTION, info={"centre": centre.tolist()})

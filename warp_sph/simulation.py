@@ -1,0 +1,401 @@
+"""Simulation: the user-facing object that owns the state, the solver and the integrator.
+
+Build it from a config (`Simulation.from_config`) or from numpy arrays (`Simulation.from_arrays`),
+then `step()`, `advance_to(t)` or `run(t_end, ...)`, and read fields back with `get(name)`.
+Steps are launched in batches without host synchronisation; between batches the host reads the
+clock (a few bytes) and runs the non-finite guard.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+import warp as wp
+
+from .diagnostics import conserved_totals, describe_particle, first_bad_particle
+from .integrators import INTEGRATORS, LAST_DT, TIME, Integrator, TimeStepControl
+from .physics import HydroSolver, PhysicsSpec
+from .precision import PRECISIONS
+from .smoothing import get_smoothing_kernel
+from .space import Domain
+from .state import ParticleState, StateLayout
+
+# No gradients are taken: skipping adjoint code halves compile time. Compile logs stay quiet.
+wp.config.enable_backward = False
+wp.config.quiet = True
+if hasattr(wp, "LOG_WARNING"):
+    wp.config.log_level = wp.LOG_WARNING
+
+
+class NonFiniteStateError(RuntimeError):
+    """A particle's state became NaN/Inf (or its density non-positive): the run cannot continue."""
+
+    def __init__(self, message: str, step: int, time: float, particle_id: int):
+        super().__init__(message)
+        self.step = step
+        self.time = time
+        self.particle_id = particle_id
+
+
+@dataclass(frozen=True)
+class ViscosityOptions:
+    model: str = "monaghan_gingold"
+    alpha: float = 1.0
+    beta: float = 2.0
+    epsilon: float = 0.01
+
+
+@dataclass(frozen=True)
+class SolverOptions:
+    gamma: float = 5.0 / 3.0
+    smoothing_kernel: str = "cubic_spline"
+    viscosity: ViscosityOptions | None = None
+    integrator: str = "auto"
+    """"auto": leapfrog without viscosity, rk2 with it."""
+    cfl: float = 0.25
+    fixed_dt: float | None = None
+    max_dt: float = math.inf
+    precision: str = "float32"
+    sort_interval: int = 25
+    """Reorder particles by grid cell every this many steps (0: never)."""
+    check_interval: int = 16
+    """Steps per batch: the clock is read and the NaN guard runs after each batch."""
+
+    @property
+    def resolved_integrator(self) -> str:
+        if self.integrator == "auto":
+            return "leapfrog" if self.viscosity is None else "rk2"
+        return self.integrator
+
+    def validate(self):
+        if not self.gamma > 1.0:
+            raise ValueError(f"gamma = {self.gamma}: must be > 1")
+        if self.integrator not in ("auto",) + INTEGRATORS:
+            raise ValueError(f"integrator = {self.integrator!r}: must be one of auto, {', '.join(INTEGRATORS)}")
+        if self.precision not in PRECISIONS:
+            raise ValueError(f"precision = {self.precision!r}: must be one of {', '.join(PRECISIONS)}")
+        if not self.cfl > 0.0:
+            raise ValueError(f"cfl = {self.cfl}: must be > 0")
+        if self.fixed_dt is not None and not self.fixed_dt > 0.0:
+            raise ValueError(f"fixed_dt = {self.fixed_dt}: must be > 0")
+        if self.check_interval < 1:
+            raise ValueError(f"check_interval = {self.check_interval}: must be >= 1")
+        get_smoothing_kernel(self.smoothing_kernel)
+
+
+@dataclass
+class InitialConditions:
+    """Particle data at t = 0. Shapes: positions and velocities (N, d); the rest (N,)."""
+
+    positions: np.ndarray
+    velocities: np.ndarray
+    masses: np.ndarray
+    entropies: np.ndarray
+    smoothing_lengths: np.ndarray
+    domain: Domain
+    frozen: np.ndarray | None = None
+    extra: dict = field(default_factory=dict)
+    """Scene-specific information (e.g. the exact solution's parameters) for analysis and output."""
+
+    def __post_init__(self):
+        d = self.domain.dimension
+        self.positions = _as_2d(self.positions, d, "positions")
+        n = len(self.positions)
+        self.velocities = _as_2d(self.velocities, d, "velocities")
+        self.masses = _as_1d(self.masses, n, "masses")
+        self.entropies = _as_1d(self.entropies, n, "entropies")
+        self.smoothing_lengths = _as_1d(self.smoothing_lengths, n, "smoothing_lengths")
+        if len(self.velocities) != n:
+            raise ValueError(f"velocities: expected {n} rows (one per particle), got {len(self.velocities)}")
+        if self.frozen is not None:
+            self.frozen = np.asarray(self.frozen, dtype=bool).reshape(-1)
+            if len(self.frozen) != n:
+                raise ValueError(f"frozen: expected {n} entries, got {len(self.frozen)}")
+        if n == 0:
+            raise ValueError("initial conditions hold no particles: at least 1 is needed")
+        for name in ("positions", "velocities", "masses", "entropies", "smoothing_lengths"):
+            values = getattr(self, name)
+            bad = np.flatnonzero(~np.isfinite(values).reshape(n, -1).all(axis=1))
+            if len(bad):
+                raise ValueError(f"{name}[{bad[0]}] = {values[bad[0]]}: must be finite")
+        for name, allowed, ok in (
+            ("masses", "> 0", self.masses > 0),
+            ("entropies", ">= 0", self.entropies >= 0),
+            ("smoothing_lengths", "> 0", self.smoothing_lengths > 0),
+        ):
+            bad = np.flatnonzero(~ok)
+            if len(bad):
+                raise ValueError(
+                    f"{name}[{bad[0]}] = {getattr(self, name)[bad[0]]}: must be {allowed} ({len(bad)} particles fail)"
+                )
+
+    @property
+    def particle_count(self) -> int:
+        return len(self.positions)
+
+
+def _as_2d(values, dimension: int, name: str) -> np.ndarray:
+    a = np.asarray(values, dtype=np.float64)
+    if a.ndim == 1 and dimension == 1:
+        a = a.reshape(-1, 1)
+    if a.ndim != 2 or a.shape[1] != dimension:
+        raise ValueError(f"{name}: expected shape (N, {dimension}), got {a.shape}")
+    return a
+
+
+def _as_1d(values, count: int, name: str) -> np.ndarray:
+    a = np.asarray(values, dtype=np.float64)
+    if a.ndim == 0:
+        a = np.full(count, float(a))
+    if a.shape != (count,):
+        raise ValueError(f"{name}: expected shape ({count},), got {a.shape}")
+    return a
+
+
+def resolve_device(device: str | None):
+    """"auto"/None -> the first CUDA device if there is one, else the CPU."""
+    if device in (None, "auto"):
+        return wp.get_device("cuda:0") if wp.is_cuda_available() else wp.get_device("cpu")
+    try:
+        return wp.get_device(device)
+    except Exception as exc:  # Warp raises different types across versions
+        available = ", ".join(str(d) for d in wp.get_devices())
+        raise ValueError(f"device = {device!r} is not available: choose one of auto, {available}") from exc
+
+
+class Simulation:
+    """An SPH gas simulation on one Warp device."""
+
+    def __init__(self, initial: InitialConditions, options: SolverOptions, device=None, scene=None):
+        options.validate()
+        self.options = options
+        self.initial = initial
+        self.scene = scene
+        self.device = resolve_device(device)
+        self.dimension = initial.domain.dimension
+        self.domain = initial.domain
+        scheme = options.resolved_integrator
+        viscosity = options.viscosity
+        self.spec = PhysicsSpec(
+            dimension=self.dimension,
+            precision=options.precision,
+            smoothing_kernel=options.smoothing_kernel,
+            periodic=tuple(initial.domain.periodic),
+            viscosity=None if viscosity is None else viscosity.model,
+            frozen_particles=initial.frozen is not None and bool(np.any(initial.frozen)),
+        )
+        self.layout = StateLayout(
+            dimension=self.dimension,
+            precision=options.precision,
+            entropy_rate=viscosity is not None,
+            frozen=self.spec.frozen_particles,
+            rk2=scheme == "rk2",
+        )
+        n = initial.particle_count
+        with wp.ScopedDevice(self.device):
+            self.state = ParticleState(self.layout, n, self.device)
+            positions = initial.domain.wrap_numpy(initial.positions)
+            self.state.set_field("position", positions)
+            self.state.set_field("velocity", initial.velocities)
+            self.state.set_field("mass", initial.masses)
+            self.state.set_field("entropy", initial.entropies)
+            self.state.set_field("smoothing_length", initial.smoothing_lengths)
+            self.state.set_field("particle_id", np.arange(n, dtype=np.int32))
+            if self.layout.frozen:
+                self.state.set_field("frozen", initial.frozen.astype(np.int32))
+            self.solver = HydroSolver(
+                self.spec,
+                initial.domain,
+                gamma=options.gamma,
+                max_smoothing_length=float(initial.smoothing_lengths.max()),
+                particle_count=n,
+                device=self.device,
+                viscosity_alpha=0.0 if viscosity is None else viscosity.alpha,
+                viscosity_beta=0.0 if viscosity is None else viscosity.beta,
+                viscosity_epsilon=0.01 if viscosity is None else viscosity.epsilon,
+            )
+            control = TimeStepControl(cfl=options.cfl, fixed_dt=options.fixed_dt, max_dt=options.max_dt)
+            self.integrator = Integrator(scheme, self.solver, self.state, control, options.sort_interval)
+            self.integrator.set_clock(0.0, 0.0)
+            self.integrator.initialize()
+        self._time = 0.0
+        self._dt = 0.0
+        self._steps = 0
+        self.check_finite()
+
+    # --- construction -------------------------------------------------------------------------
+    @classmethod
+    def from_config(cls, config, overrides=(), device=None, precision=None) -> Simulation:
+        """From a TOML path, a config dict or a parsed `Config`; overrides are "dotted.key=value"."""
+        from .scene import build_scene, load_config
+
+        parsed = load_config(config, overrides=overrides, device=device, precision=precision)
+        scene = build_scene(parsed)
+        return cls(scene.initial_conditions, scene.solver_options, device=parsed.run.device, scene=scene)
+
+    @classmethod
+    def from_arrays(
+        cls,
+        positions,
+        velocities,
+        masses,
+        entropies,
+        smoothing_length,
+        *,
+        box_lower,
+        box_upper,
+        periodic,
+        gamma: float = 5.0 / 3.0,
+        viscosity: ViscosityOptions | dict | None = None,
+        frozen=None,
+        device=None,
+        **options,
+    ) -> Simulation:
+        """From numpy arrays: positions/velocities (N, d), masses/entropies (N,), smoothing_length (N,) or scalar.
+
+        `periodic` is one bool per axis; `options` are SolverOptions fields (integrator, cfl, fixed_dt,
+        precision, sort_interval, smoothing_kernel, check_interval).
+        """
+        if isinstance(viscosity, dict):
+            viscosity = ViscosityOptions(**viscosity)
+        domain = Domain(tuple(map(float, box_lower)), tuple(map(float, box_upper)), tuple(map(bool, periodic)))
+        initial = InitialConditions(positions, velocities, masses, entropies, smoothing_length, domain, frozen)
+        return cls(initial, SolverOptions(gamma=gamma, viscosity=viscosity, **options), device=device)
+
+    # --- clock --------------------------------------------------------------------------------
+    @property
+    def time(self) -> float:
+        return self._time
+
+    @property
+    def dt(self) -> float:
+        """The last (non-zero) time step taken."""
+        return self._dt
+
+    @property
+    def step_count(self) -> int:
+        return self._steps
+
+    def _read_clock(self):
+        clock = self.integrator.clock.numpy()
+        self._time = float(clock[TIME])
+        self._dt = float(clock[LAST_DT])
+        self._steps = int(self.integrator.steps.numpy()[0])
+
+    # --- stepping -----------------------------------------------------------------------------
+    def step(self, count: int = 1):
+        """Take `count` steps with the configured dt policy (no stop time)."""
+        with wp.ScopedDevice(self.device):
+            self.integrator.set_stop(math.inf)
+            for _ in range(count):
+                self.integrator.step()
+            self._read_clock()
+        self.check_finite()
+
+    def advance_to(self, t_stop: float, max_steps: int | None = None) -> bool:
+        """Step until time t_stop exactly (the last step is shortened). False if max_steps stopped it first."""
+        batch = self.options.check_interval
+        with wp.ScopedDevice(self.device):
+            self.integrator.set_stop(t_stop)
+            while self._time < t_stop:
+                if max_steps is not None and self._steps >= max_steps:
+                    return False
+                count = batch
+                if self._dt > 0.0:
+                    count = min(batch, max(1, math.ceil((t_stop - self._time) / self._dt)))
+                if max_steps is not None:
+                    count = min(count, max_steps - self._steps)
+                steps_before = self._steps
+                for _ in range(count):
+                    self.integrator.step()
+                self._read_clock()
+                self.check_finite()
+                if self._steps == steps_before and self._time < t_stop:
+                    raise RuntimeError(f"time step collapsed to {self._dt:g} at t = {self._time:g}")
+        return True
+
+    def check_finite(self):
+        """Raise NonFiniteStateError naming the first bad particle, if any."""
+        index = first_bad_particle(self.state)
+        if index is None:
+            return
+        details = describe_particle(self.state, index)
+        pid = int(self.state.particle_id[index : index + 1].numpy()[0])
+        raise NonFiniteStateError(
+            f"non-finite or non-positive state at step {self._steps}, t = {self._time:.6g}: particle {details}",
+            step=self._steps, time=self._time, particle_id=pid,
+        )
+
+    # --- reading state ------------------------------------------------------------------------
+    def refresh(self):
+        """Recompute density, pressure and forces for the current positions if a step left them stale."""
+        with wp.ScopedDevice(self.device):
+            self.integrator.refresh_derived_fields()
+
+    def get(self, name: str, order: str = "id") -> np.ndarray:
+        """A field as numpy; order="id" sorts by particle_id (stable across reordering), "memory" as stored."""
+        if name in ("density", "pressure", "sound_speed", "acceleration", "signal_velocity"):
+            self.refresh()
+        if name == "internal_energy":
+            values = self.get("entropy", order="memory") * self.get("density", order="memory") ** (
+                self.options.gamma - 1.0
+            ) / (self.options.gamma - 1.0)
+        else:
+            values = self.state.get_field(name)
+        if order == "id":
+            ids = self.state.get_field("particle_id")
+            out = np.empty_like(values)
+            out[ids] = values
+            return out
+        if order != "memory":
+            raise ValueError(f"order = {order!r}: must be 'id' or 'memory'")
+        return values
+
+    def snapshot_fields(self) -> dict[str, np.ndarray]:
+        """The fields written to every snapshot, in particle-id order."""
+        names = ("velocity", "density", "pressure", "entropy", "internal_energy", "mass", "smoothing_length",
+                 "particle_id")
+        fields = {name: self.get(name) for name in names}
+        if self.layout.frozen:
+            fields["frozen"] = self.get("frozen")
+        return fields
+
+    def totals(self) -> dict[str, float]:
+        self.refresh()
+        return conserved_totals(self.state, self.options.gamma)
+
+    # --- running with output ------------------------------------------------------------------
+    def run(
+        self,
+        t_end: float,
+        output_interval: float | None = None,
+        on_snapshot: Callable[[Simulation], None] | None = None,
+        max_steps: int | None = None,
+    ) -> bool:
+        """Advance to t_end, calling on_snapshot at t = 0 (if not yet past it), every output_interval and at the end.
+
+        Returns False if max_steps stopped the run early (a final snapshot is still taken).
+        """
+        if not t_end > self._time:
+            raise ValueError(f"t_end = {t_end}: must be after the current time {self._time}")
+        times = []
+        if output_interval is not None:
+            if not output_interval > 0.0:
+                raise ValueError(f"output_interval = {output_interval}: must be > 0")
+            k = math.floor(self._time / output_interval + 1e-9) + 1
+            while k * output_interval < t_end * (1.0 - 1e-12):
+                times.append(k * output_interval)
+                k += 1
+        times.append(t_end)
+        if on_snapshot is not None and self._steps == 0:
+            on_snapshot(self)
+        for t_stop in times:
+            finished = self.advance_to(t_stop, max_steps=max_steps)
+            if on_snapshot is not None:
+                on_snapshot(self)
+            if not finished:
+                return False
+        return True

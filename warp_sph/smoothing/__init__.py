@@ -1,0 +1,23 @@
+"""Smoothing kernels W(r, h) ("smoothing" so that nobody confuses them with @wp.kernel).
+
+A smoothing kernel is a compile-time choice: `get_smoothing_kernel(name)` returns a description whose
+`warp_functions(dimension, precision)` builds the specialised `wp.func`s W(r, h) and dW/dr(r, h).
+"""
+
+from __future__ import annotations
+
+from .base import SmoothingKernel
+from .cubic_spline import CUBIC_SPLINE
+
+SMOOTHING_KERNELS: dict[str, SmoothingKernel] = {k.name: k for k in (CUBIC_SPLINE,)}
+
+
+def get_smoothing_kernel(name: str) -> SmoothingKernel:
+    try:
+        return SMOOTHING_KERNELS[name]
+    except KeyError:
+        allowed = ", ".join(repr(k) for k in SMOOTHING_KERNELS)
+        raise ValueError(f"smoothing kernel {name!r} is unknown: must be one of {allowed}") from None
+
+
+__all__ = ["SMOOTHING_KERNELS", "SmoothingKernel", "get_smoothing_kernel"]
