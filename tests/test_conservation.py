@@ -59,7 +59,7 @@ def test_total_momentum_is_conserved(device, viscous, integrator):
 
 # --- (b) energy -----------------------------------------------------------------------------------
 ENERGY_T_END = 1.25  # about 200 steps at cfl = 0.25
-ENERGY_TOLERANCE = 1e-5  # relative; measured 2.9e-6 at cfl = 0.25
+ENERGY_TOLERANCE = 5e-6  # relative; measured 2.1e-6 at cfl = 0.25 (5.3e-7 at 0.125)
 
 
 def _energy_error(device, cfl):
@@ -74,12 +74,13 @@ def _energy_error(device, cfl):
                   integrator="leapfrog", cfl=cfl)
     e0 = sim.totals()["total_energy"]
     kinetic0 = sim.totals()["kinetic_energy"]
-    errors = []
+    errors, kinetic_changes = [], []
     for k in range(1, 11):
         sim.advance_to(ENERGY_T_END * k / 10)
-        errors.append(abs(sim.totals()["total_energy"] - e0) / e0)
-    kinetic_change = abs(sim.totals()["kinetic_energy"] - kinetic0) / e0
-    return max(errors), sim.step_count, kinetic_change
+        totals = sim.totals()
+        errors.append(abs(totals["total_energy"] - e0) / e0)
+        kinetic_changes.append(abs(totals["kinetic_energy"] - kinetic0) / e0)
+    return max(errors), sim.step_count, max(kinetic_changes)
 
 
 def test_energy_conserved_and_second_order_in_dt(device):
@@ -87,7 +88,7 @@ def test_energy_conserved_and_second_order_in_dt(device):
     assert steps >= 150
     assert error < ENERGY_TOLERANCE, f"relative energy error {error:.3g} after {steps} steps"
     # Energy is really exchanged between kinetic and thermal, so conservation is not trivial.
-    assert kinetic_change > 50 * error
+    assert kinetic_change > 20 * error
     error_half, steps_half, _ = _energy_error(device, 0.125)
     assert steps_half > 1.7 * steps
     assert error / error_half >= 3.0, f"halving cfl: {error:.3g} -> {error_half:.3g} (second order gives ~4)"

@@ -103,6 +103,7 @@ def _run(config, args) -> int:
 def _check(config) -> int:
     import tomli_w
 
+    from .runner import compiled_terms
     from .scene import build_scene
     from .state import StateLayout
 
@@ -118,11 +119,7 @@ def _check(config) -> int:
         rk2=options.resolved_integrator == "rk2",
     )
     bytes_per_particle = _bytes_per_particle(layout)
-    terms = ["density_summation", "entropy_eos", "pressure_force", "cfl_signal_velocity"]
-    if options.viscosity is not None:
-        terms += [f"viscosity:{options.viscosity.model}", "viscous_entropy_rate"]
-    if layout.frozen:
-        terms.append("frozen_buffer_particles")
+    terms = compiled_terms(options, layout.frozen)
     print(f"# scene          {config.scene_type}: {scene.description}")
     print(f"# dimension      {layout.dimension}, periodic {list(ic.domain.periodic)}")
     print(f"# particles      {ic.particle_count}")

@@ -63,7 +63,7 @@ def run_config(
                 "scene": config.scene_type,
                 "particle_count": sim.state.particle_count,
                 "integrator": sim.integrator.scheme,
-                "compiled_terms": compiled_terms(sim),
+                "compiled_terms": compiled_terms(sim.options, sim.spec.frozen_particles),
             }
         )
     snapshots = 0
@@ -96,12 +96,11 @@ def run_config(
     )
 
 
-def compiled_terms(sim: Simulation) -> list[str]:
-    """What this run's kernels contain (for metadata and `warp-sph check`)."""
-    spec = sim.spec
+def compiled_terms(options, frozen_particles: bool) -> list[str]:
+    """What a run's kernels contain (for metadata and `warp-sph check`)."""
     terms = ["density_summation", "entropy_eos", "pressure_force", "cfl_signal_velocity"]
-    if spec.viscosity is not None:
-        terms += [f"viscosity:{spec.viscosity}", "viscous_entropy_rate"]
-    if spec.frozen_particles:
+    if options.viscosity is not None:
+        terms += [f"viscosity:{options.viscosity.model}", "viscous_entropy_rate"]
+    if frozen_particles:
         terms.append("frozen_buffer_particles")
     return terms
