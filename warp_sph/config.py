@@ -31,7 +31,7 @@ from .schema import (
 )
 from .smoothing import SMOOTHING_KERNELS
 
-H_MODES = ("uniform", "per_particle")
+H_MODES = ("uniform", "per_particle", "adaptive")
 
 
 @dataclass(frozen=True)
@@ -52,12 +52,20 @@ class SmoothingConfig:
         default="uniform",
         metadata=option(
             "uniform: one h for all particles, from the largest initial spacing (or `smoothing.h`); "
-            "per_particle: h_i = eta (m_i / rho_i)^(1/d) from the initial state, then constant",
+            "per_particle: h_i = eta (m_i / rho_i)^(1/d) from the initial state, then constant; "
+            "adaptive: h_i = eta (m_i / rho_i)^(1/d) solved with the density at every evaluation, with grad-h terms",
             choices=H_MODES,
         ),
     )
     h: float | None = field(
         default=None, metadata=option("fixed smoothing length for h_mode = uniform", unit="length", check=positive)
+    )
+    tolerance: float = field(
+        default=1e-4,
+        metadata=option("adaptive: relative tolerance of rho(h) = m (eta / h)^d", check=in_range(0.0, 0.1, lo_open=True)),
+    )
+    max_iterations: int = field(
+        default=30, metadata=option("adaptive: Newton-bisection iterations per particle and evaluation", check=at_least(1))
     )
 
 

@@ -39,6 +39,10 @@ def solver_options(config: Config) -> SolverOptions:
         precision=config.run.precision,
         sort_interval=config.run.sort_interval,
         check_interval=config.run.check_interval,
+        adaptive_h=config.smoothing.h_mode == "adaptive",
+        eta=config.smoothing.eta,
+        h_tolerance=config.smoothing.tolerance,
+        h_iterations=config.smoothing.max_iterations,
     )
 
 
@@ -46,7 +50,8 @@ def smoothing_lengths(config: Config, masses: np.ndarray, densities: np.ndarray,
     """h per particle from the smoothing table: eta (m / rho)^(1/d), per particle or its maximum for all."""
     s = config.smoothing
     spacing = (np.asarray(masses) / np.asarray(densities)) ** (1.0 / dimension)
-    if s.h_mode == "per_particle":
+    if s.h_mode in ("per_particle", "adaptive"):
+        # adaptive: this is only the first guess of the h solve.
         if s.h is not None:
             raise ConfigError("smoothing.h", s.h, "only allowed with smoothing.h_mode = 'uniform'")
         return s.eta * spacing

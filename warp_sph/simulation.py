@@ -63,6 +63,11 @@ class SolverOptions:
     """Reorder particles by grid cell every this many steps (0: never)."""
     check_interval: int = 16
     """Steps per batch: the clock is read and the NaN guard runs after each batch."""
+    adaptive_h: bool = False
+    """Solve h_i = eta (m_i / rho_i)^(1/d) with the density each evaluation (grad-h terms included)."""
+    eta: float = 1.2
+    h_tolerance: float = 1e-4
+    h_iterations: int = 30
 
     @property
     def resolved_integrator(self) -> str:
@@ -186,6 +191,7 @@ class Simulation:
             periodic=tuple(initial.domain.periodic),
             viscosity=None if viscosity is None else viscosity.model,
             frozen_particles=initial.frozen is not None and bool(np.any(initial.frozen)),
+            adaptive_h=options.adaptive_h,
         )
         self.layout = StateLayout(
             dimension=self.dimension,
@@ -193,6 +199,7 @@ class Simulation:
             entropy_rate=viscosity is not None,
             frozen=self.spec.frozen_particles,
             rk2=scheme == "rk2",
+            adaptive_h=options.adaptive_h,
         )
         n = initial.particle_count
         with wp.ScopedDevice(self.device):
@@ -216,11 +223,19 @@ class Simulation:
                 viscosity_alpha=0.0 if viscosity is None else viscosity.alpha,
                 viscosity_beta=0.0 if viscosity is None else viscosity.beta,
                 viscosity_epsilon=0.01 if viscosity is None else viscosity.epsilon,
+                eta=options.eta,
+                h_tolerance=options.h_tolerance,
+                h_iterations=options.h_iterations,
             )
             control = TimeStepControl(cfl=options.cfl, fixed_dt=options.fixed_dt, max_dt=options.max_dt)
             self.integrator = Integrator(scheme, self.solver, self.state, control, options.sort_interval)
             self.integrator.set_clock(0.0, 0.0)
             self.integrator.initialize()
+            # Adaptive h: the initial guess may need a wider grid; settle it before the first step.
+            for _ in range(8):
+                if not self.solver.adapt_grid(self.state):
+                    break
+                self.solver.evaluate(self.state)
         self._time = 0.0
         self._dt = 0.0
         self._steps = 0
@@ -293,6 +308,8 @@ class Simulation:
             for _ in range(count):
                 self.integrator.step()
             self._read_clock()
+            if self.solver.adapt_grid(self.state):
+                self.integrator.derived_fields_current = False
         self.check_finite()
 
     def advance_to(self, t_stop: float, max_steps: int | None = None) -> bool:
@@ -313,6 +330,8 @@ class Simulation:
                     self.integrator.step()
                 self._read_clock()
                 self.check_finite()
+                if self.solver.adapt_grid(self.state):
+                    self.integrator.derived_fields_current = False
                 if self._steps == steps_before and self._time < t_stop:
                     raise RuntimeError(f"time step collapsed to {self._dt:g} at t = {self._time:g}")
         return True

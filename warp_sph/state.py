@@ -30,6 +30,7 @@ FIELDS = {
     # optional
     "entropy_rate": ("scalar", "dA/dt from artificial viscosity [entropy/time]"),
     "frozen": ("int", "1 for buffer particles that keep their velocity and entropy"),
+    "omega": ("scalar", "adaptive h: grad-h correction Omega = 1 + h / (d rho) sum_j m_j dW/dh [1]"),
     "start_position": ("vector", "RK2: position at the start of the step"),
     "start_velocity": ("vector", "RK2: velocity at the start of the step"),
     "start_entropy": ("scalar", "RK2: entropy at the start of the step"),
@@ -61,6 +62,7 @@ class StateLayout:
     entropy_rate: bool
     frozen: bool
     rk2: bool
+    adaptive_h: bool = False
 
     @property
     def field_names(self) -> tuple[str, ...]:
@@ -69,6 +71,8 @@ class StateLayout:
             names.append("entropy_rate")
         if self.frozen:
             names.append("frozen")
+        if self.adaptive_h:
+            names.append("omega")
         if self.rk2:
             names += ["start_position", "start_velocity", "start_entropy"]
         return tuple(names)

@@ -10,6 +10,8 @@ Springel (2010, ARA&A 48, 391). With per-particle h the pressure term is written
 own kernel (Springel & Hernquist 2002 with f_i = 1): it is the form consistent with the density sum,
 so the pairwise forces stay antisymmetric (momentum exact) and dE/dt = 0 without viscosity.
 The signal velocity v_sig,i = max_j (c_i + c_j - 3 min(w_ij, 0)) (Monaghan 1997) sets the time step.
+With adaptive h the pressure terms carry the grad-h factors: P_i / (Omega_i rho_i^2) (Springel &
+Hernquist 2002; Price 2012), which keeps energy conservation exact in the time-continuous limit.
 """
 
 import functools
@@ -39,6 +41,7 @@ def force_kernel(spec: PhysicsSpec):
     half = scalar(0.5)
     three = scalar(3.0)
     viscous = spec.viscosity is not None
+    adaptive = spec.adaptive_h
     pi_ij = viscosity_function(spec.viscosity, spec.precision) if viscous else None
 
     @wp.kernel(module="unique", enable_backward=False)
@@ -55,6 +58,7 @@ def force_kernel(spec: PhysicsSpec):
         acceleration: wp.array(dtype=vec),
         signal_velocity: wp.array(dtype=scalar),
         entropy_rate: wp.array(dtype=scalar),
+        omega: wp.array(dtype=scalar),
     ):
         i = wp.hash_grid_point_id(grid, wp.tid())
         x_i = position[i]
@@ -63,6 +67,8 @@ def force_kernel(spec: PhysicsSpec):
         rho_i = density[i]
         c_i = sound_speed[i]
         p_over_rho2_i = pressure[i] / (rho_i * rho_i)
+        if wp.static(adaptive):
+            p_over_rho2_i = p_over_rho2_i / omega[i]
         accel = vec()
         heating = zero
         v_sig_max = c_i
@@ -83,7 +89,10 @@ def force_kernel(spec: PhysicsSpec):
                     m_j = mass[j]
                     c_j = sound_speed[j]
                     w = wp.dot(v_i - velocity[j], unit)
-                    scale = p_over_rho2_i * dw_i + pressure[j] / (rho_j * rho_j) * dw_j
+                    p_over_rho2_j = pressure[j] / (rho_j * rho_j)
+                    if wp.static(adaptive):
+                        p_over_rho2_j = p_over_rho2_j / omega[j]
+                    scale = p_over_rho2_i * dw_i + p_over_rho2_j * dw_j
                     approaching = wp.min(w, zero)
                     v_sig_max = wp.max(v_sig_max, c_i + c_j - three * approaching)
                     if wp.static(viscous):

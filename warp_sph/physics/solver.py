@@ -1,6 +1,7 @@
 """HydroSolver: owns the neighbour grid and the generated sweeps, and evaluates the time derivatives."""
 
 import functools
+import math
 
 import warp as wp
 
@@ -9,9 +10,12 @@ from ..precision import scalar_type, vector_type
 from ..smoothing import get_smoothing_kernel
 from ..space import Domain
 from ..state import PERSISTENT_FIELDS, ParticleState
-from .density import density_kernel
+from .density import AT_CAP, UNCONVERGED, density_kernel
 from .forces import force_kernel
 from .spec import PhysicsSpec, physics_parameters_type
+
+H_HEADROOM = 1.3
+"""Adaptive h: the grid reaches this factor beyond the largest h, so h can grow for a batch of steps."""
 
 
 class HydroSolver:
@@ -28,16 +32,18 @@ class HydroSolver:
         viscosity_alpha: float = 0.0,
         viscosity_beta: float = 0.0,
         viscosity_epsilon: float = 0.01,
+        eta: float = 1.2,
+        h_tolerance: float = 1e-4,
+        h_iterations: int = 30,
     ):
         self.spec = spec
         self.domain = domain
         self.device = device
-        smoothing = get_smoothing_kernel(spec.smoothing_kernel)
-        self.interaction_radius = smoothing.support * max_smoothing_length
-        self.grid = NeighborGrid(domain, self.interaction_radius, spec.precision, particle_count, device)
+        self.particle_count = particle_count
+        self.smoothing = get_smoothing_kernel(spec.smoothing_kernel)
         params_type = physics_parameters_type(spec.dimension, spec.precision)
         vec = vector_type(spec.dimension, spec.precision)
-        scalar = scalar_type(spec.precision)
+        self.scalar = scalar = scalar_type(spec.precision)
         params = params_type()
         params.gamma = scalar(gamma)
         params.viscosity_alpha = scalar(viscosity_alpha)
@@ -45,13 +51,39 @@ class HydroSolver:
         params.viscosity_epsilon = scalar(viscosity_epsilon)
         params.box_lower = vec(*domain.lower)
         params.box_length = vec(*domain.lengths)
-        params.grid_lower = self.grid.grid_lower
-        params.grid_scale = self.grid.grid_scale
-        params.query_radius = scalar(self.grid.query_radius)
+        params.eta = scalar(eta)
+        params.h_tolerance = scalar(h_tolerance)
+        params.h_iterations = int(h_iterations)
         self.params = params
+        # Periodic minimum image needs the box to be at least two interaction radii long.
+        periodic_lengths = [length for length, p in zip(domain.lengths, domain.periodic) if p]
+        self.h_limit = (min(periodic_lengths) / (2.0 * self.smoothing.support * (1.0 + 1e-6))
+                        if periodic_lengths else math.inf)
+        self.grid = None
+        self._resize_grid(max_smoothing_length * (H_HEADROOM if spec.adaptive_h else 1.0))
         self._density = density_kernel(spec)
         self._forces = force_kernel(spec)
-        self._gather = {}
+        self.h_status = wp.zeros(2, dtype=wp.int32, device=device)
+        self._h_max_buffer = wp.zeros(1, dtype=wp.float64, device=device)
+        self.h_cap_hits = 0
+        self.h_unconverged = 0
+
+    @property
+    def interaction_radius(self) -> float:
+        return self.grid.radius
+
+    def _resize_grid(self, h_cap: float):
+        if self.spec.adaptive_h:
+            h_cap = min(h_cap, self.h_limit)
+        self.grid = NeighborGrid(self.domain, self.smoothing.support * h_cap, self.spec.precision,
+                                 self.particle_count, self.device)
+        s = self.scalar
+        self.params.grid_lower = self.grid.grid_lower
+        self.params.grid_scale = self.grid.grid_scale
+        self.params.query_radius = s(self.grid.query_radius)
+        self.params.grid_max_scale = s(self.grid.max_scale)
+        self.params.h_max = s(h_cap)
+        self.h_cap = h_cap
 
     def update_neighbors(self, state: ParticleState):
         self.grid.build(state.position)
@@ -61,7 +93,7 @@ class HydroSolver:
             self._density,
             dim=state.particle_count,
             inputs=[self.grid.id, self.params, state.position, state.mass, state.smoothing_length, state.entropy],
-            outputs=[state.density, state.pressure, state.sound_speed],
+            outputs=[state.density, state.pressure, state.sound_speed, state.omega, self.h_status],
             device=self.device,
         )
 
@@ -80,7 +112,7 @@ class HydroSolver:
                 state.pressure,
                 state.sound_speed,
             ],
-            outputs=[state.acceleration, state.signal_velocity, state.entropy_rate],
+            outputs=[state.acceleration, state.signal_velocity, state.entropy_rate, state.omega],
             device=self.device,
         )
 
@@ -89,6 +121,28 @@ class HydroSolver:
         self.update_neighbors(state)
         self.compute_density(state)
         self.compute_forces(state)
+
+    def adapt_grid(self, state: ParticleState) -> bool:
+        """Adaptive h, between batches: resize the grid to the current largest h. True if it changed.
+
+        Grows when the largest h nears the cap (or particles hit it), shrinks when h has fallen well
+        below it (a coarse grid costs time). Counts of capped and unconverged solves are kept.
+        """
+        if not self.spec.adaptive_h:
+            return False
+        status = self.h_status.numpy()
+        self.h_status.zero_()
+        self.h_cap_hits += int(status[AT_CAP])
+        self.h_unconverged += int(status[UNCONVERGED])
+        self._h_max_buffer.zero_()
+        wp.launch(_max_kernel(self.spec.precision), dim=state.particle_count,
+                  inputs=[state.smoothing_length], outputs=[self._h_max_buffer], device=self.device)
+        h_max = float(self._h_max_buffer.numpy()[0])
+        near_cap = h_max > self.h_cap / (0.5 * (1.0 + H_HEADROOM)) and self.h_cap < self.h_limit
+        if status[AT_CAP] > 0 or near_cap or h_max < 0.5 * self.h_cap:
+            self._resize_grid(h_max * H_HEADROOM)
+            return True
+        return False
 
     def sort_particles(self, state: ParticleState, scratch: dict):
         """Reorder the persistent arrays into hash-grid cell order (memory locality of the sweeps).
@@ -122,3 +176,16 @@ def _gather_kernel(dtype):
         target[tid] = source[wp.hash_grid_point_id(grid, tid)]
 
     return gather_in_cell_order
+
+
+@functools.cache
+def _max_kernel(precision: str):
+    scalar = scalar_type(precision)
+
+    @wp.kernel(module="unique", enable_backward=False)
+    def reduce_max(values: wp.array(dtype=scalar), result: wp.array(dtype=wp.float64)):
+        wp.atomic_max(result, 0, wp.float64(values[wp.tid()]))
+
+    return reduce_max
+
+

@@ -22,6 +22,8 @@ class PhysicsSpec:
     """None, or one of VISCOSITY_MODELS."""
     frozen_particles: bool
     """Buffer particles that keep their velocity and entropy (shock-tube ends)."""
+    adaptive_h: bool = False
+    """Solve h_i = eta (m_i / rho_i)^(1/d) with the density, and add the grad-h terms Omega_i."""
 
     def __post_init__(self):
         if self.viscosity is not None and self.viscosity not in VISCOSITY_MODELS:
@@ -48,5 +50,10 @@ def physics_parameters_type(dimension: int, precision: str):
         grid_lower: grid_vec
         grid_scale: grid_vec
         query_radius: scalar
+        grid_max_scale: scalar
+        eta: scalar
+        h_tolerance: scalar
+        h_max: scalar
+        h_iterations: int
 
     return PhysicsParameters
