@@ -53,6 +53,7 @@ def main(argv: list[str] | None = None) -> int:
         return 0
 
     from .config import load_config
+    from .runner import SetupError
     from .schema import ConfigError
 
     try:
@@ -68,8 +69,8 @@ def main(argv: list[str] | None = None) -> int:
     except FileExistsError as err:
         print(f"warp-sph: error: {err}", file=sys.stderr)
         return EXIT_BAD_CONFIG
-    except ValueError as err:
-        # Impossible initial conditions detected while building the scene (e.g. a box too small).
+    except SetupError as err:
+        # A valid config whose scene cannot be built (e.g. a periodic box too small for h).
         print(f"warp-sph: error: {err}", file=sys.stderr)
         return EXIT_BAD_CONFIG
 

@@ -62,6 +62,13 @@ def _time_step_kernels(precision: str):
         if dt <= wp.float64(0.0):
             dt = wp.min(candidate[0], max_dt)
         remaining = clock[STOP] - clock[TIME]
+        # No CFL constraint at all (cold gas, nothing approaching): free particles move exactly,
+        # so step to the stop time; without one the host reports the missing constraint.
+        if dt >= wp.float64(1.0e299):
+            if remaining < wp.float64(1.0e299):
+                dt = remaining
+            else:
+                dt = wp.float64(0.0)
         lands = wp.float64(0.0)
         if dt >= remaining:
             dt = wp.max(remaining, wp.float64(0.0))

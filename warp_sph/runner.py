@@ -11,7 +11,12 @@ import warp as wp
 
 from .config import Config
 from .scene import build_scene
+from .schema import ConfigError
 from .simulation import NonFiniteStateError, Simulation
+
+
+class SetupError(ValueError):
+    """The config is valid but its scene cannot be set up (e.g. a periodic box too small for h)."""
 
 
 @dataclass
@@ -44,14 +49,20 @@ def run_config(
 ) -> RunSummary:
     from . import __version__
 
-    scene = build_scene(config)
+    # Everything that can fail on the input happens before the run directory is touched.
+    try:
+        scene = build_scene(config)
+        sim = Simulation(scene.initial_conditions, scene.solver_options, device=config.run.device, scene=scene)
+    except ConfigError:
+        raise
+    except ValueError as err:
+        raise SetupError(str(err)) from err
     run_dir = None
     if write_output:
         from .io.run_directory import RunDirectory
 
         run_dir = RunDirectory(output_directory or default_output_directory(config), overwrite=overwrite)
         run_dir.write_config(config.to_dict())
-    sim = Simulation(scene.initial_conditions, scene.solver_options, device=config.run.device, scene=scene)
     if run_dir is not None:
         run_dir.write_metadata(
             {
@@ -73,9 +84,12 @@ def run_config(
         if run_dir is not None:
             run_dir.write_snapshot(snapshots, s.time, s.get("position"), s.snapshot_fields())
             run_dir.append_totals({"time": s.time, "step": s.step_count, **s.totals()})
+            label = f"snapshot {snapshots:4d}"
+        else:
+            label = "progress"
         snapshots += 1
         if log is not None:
-            print(f"snapshot {snapshots - 1:4d}  t = {s.time:.6g}  step {s.step_count}  dt = {s.dt:.3g}", file=log)
+            print(f"{label}  t = {s.time:.6g}  step {s.step_count}  dt = {s.dt:.3g}", file=log)
 
     start = wallclock.perf_counter()
     try:

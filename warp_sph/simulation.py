@@ -303,6 +303,7 @@ class Simulation:
     # --- stepping -----------------------------------------------------------------------------
     def step(self, count: int = 1):
         """Take `count` steps with the configured dt policy (no stop time)."""
+        steps_before = self._steps
         with wp.ScopedDevice(self.device):
             self.integrator.set_stop(math.inf)
             for _ in range(count):
@@ -311,6 +312,7 @@ class Simulation:
             if self.solver.adapt_grid(self.state):
                 self.integrator.derived_fields_current = False
         self.check_finite()
+        self._check_time_step(steps_before)
 
     def advance_to(self, t_stop: float, max_steps: int | None = None) -> bool:
         """Step until time t_stop exactly (the last step is shortened). False if max_steps stopped it first."""
@@ -335,6 +337,13 @@ class Simulation:
                 if self._steps == steps_before and self._time < t_stop:
                     raise RuntimeError(f"time step collapsed to {self._dt:g} at t = {self._time:g}")
         return True
+
+    def _check_time_step(self, steps_before: int | None = None):
+        if steps_before is not None and self._steps == steps_before:
+            raise RuntimeError(
+                "no time-step constraint: every signal velocity is zero (cold gas at rest or receding); "
+                "set time.dt (fixed_dt) or give the gas a pressure"
+            )
 
     def check_finite(self):
         """Raise NonFiniteStateError naming the first bad particle, if any."""
@@ -409,12 +418,19 @@ class Simulation:
                 times.append(k * output_interval)
                 k += 1
         times.append(t_end)
-        if on_snapshot is not None and self._steps == 0:
-            on_snapshot(self)
+        last_snapshot = [None]
+
+        def snapshot():
+            # A snapshot per distinct time: --max-steps may stop the run exactly on an output time.
+            if on_snapshot is not None and self._time != last_snapshot[0]:
+                on_snapshot(self)
+                last_snapshot[0] = self._time
+
+        if self._steps == 0:
+            snapshot()
         for t_stop in times:
             finished = self.advance_to(t_stop, max_steps=max_steps)
-            if on_snapshot is not None:
-                on_snapshot(self)
+            snapshot()
             if not finished:
                 return False
         return True

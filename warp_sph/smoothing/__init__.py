@@ -8,8 +8,15 @@ from __future__ import annotations
 
 from .base import SmoothingKernel
 from .cubic_spline import CUBIC_SPLINE
+from .quartic_spline import QUARTIC_SPLINE
+from .quintic_spline import QUINTIC_SPLINE
+from .wendland_c2 import WENDLAND_C2
+from .wendland_c4 import WENDLAND_C4
+from .wendland_c6 import WENDLAND_C6
 
-SMOOTHING_KERNELS: dict[str, SmoothingKernel] = {k.name: k for k in (CUBIC_SPLINE,)}
+SMOOTHING_KERNELS: dict[str, SmoothingKernel] = {
+    k.name: k for k in (CUBIC_SPLINE, QUARTIC_SPLINE, QUINTIC_SPLINE, WENDLAND_C2, WENDLAND_C4, WENDLAND_C6)
+}
 
 
 def get_smoothing_kernel(name: str) -> SmoothingKernel:
