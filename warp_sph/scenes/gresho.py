@@ -1,0 +1,47 @@
+"""Gresho-Chan vortex (Gresho & Chan 1990; the set-up of Springel 2010): a steady, pressure-supported
+vortex in a periodic unit square, rho = 1. Errors are measured against the initial state.
+
+    v_phi = 5r (r < 0.2),  2 - 5r (0.2 <= r < 0.4),  0 beyond
+    P = 5 + 12.5 r^2 (r < 0.2),  9 + 12.5 r^2 - 20 r + 4 ln(5r) (0.2 <= r < 0.4),  3 + 4 ln 2 beyond
+Particles start on a square lattice of `resolution` per unit length.
+"""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..schema import at_least, option, positive
+from ..space import Domain
+
+NAME = "gresho"
+DESCRIPTION = "2D Gresho-Chan vortex, periodic unit square (steady state)"
+
+
+@dataclass(frozen=True)
+class SceneConfig:
+    resolution: int = field(default=64, metadata=option("particles per unit length", check=at_least(8)))
+    density: float = field(default=1.0, metadata=option("uniform density", check=positive))
+
+
+def build(config):
+    from ..analysis.profiles import gresho_pressure, gresho_velocity
+    from ..scene import Scene, smoothing_lengths, solver_options
+    from ..simulation import InitialConditions
+
+    s = config.scene
+    spacing = 1.0 / s.resolution
+    axis = (np.arange(s.resolution) + 0.5) * spacing
+    positions = np.stack(np.meshgrid(axis, axis, indexing="ij"), axis=-1).reshape(-1, 2)
+    count = len(positions)
+    masses = np.full(count, s.density * spacing**2)
+    density = np.full(count, s.density)
+    pressure = gresho_pressure(positions)
+    initial = InitialConditions(
+        positions=positions,
+        velocities=gresho_velocity(positions),
+        masses=masses,
+        entropies=pressure / s.density**config.eos.gamma,
+        smoothing_lengths=smoothing_lengths(config, masses, density, 2),
+        domain=Domain((0.0, 0.0), (1.0, 1.0), (True, True)),
+    )
+    return Scene(config, initial, solver_options(config), DESCRIPTION)

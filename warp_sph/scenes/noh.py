@@ -1,0 +1,52 @@
+"""Noh (1987) implosion in 2D or 3D: cold uniform gas streaming at unit speed towards the origin.
+
+rho0 = 1, v = -r_hat, P ~ 0 (a tiny floor keeps the entropy formulation defined). The shock moves out
+at (gamma - 1)/2 (1/3 for gamma = 5/3); post-shock density ((gamma+1)/(gamma-1))^d (16 in 2D, 64 in
+3D); pre-shock density (1 + t/r)^(d-1). Particles fill the open box [-extent, extent]^d on a lattice;
+the gas outside keeps streaming in, so the solution is valid for r < extent - t.
+"""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..schema import option, positive
+from ..space import Domain
+
+NAME = "noh"
+DESCRIPTION = "Noh implosion (2D/3D), cold gas converging on the origin, open box"
+
+
+@dataclass(frozen=True)
+class SceneConfig:
+    dimension: int = field(default=2, metadata=option("2 or 3", choices=(2, 3)))
+    resolution: int = field(default=100, metadata=option("particles per unit length", check=positive))
+    extent: float = field(default=1.0, metadata=option("half side of the particle box", unit="length", check=positive))
+    pressure: float = field(default=1.0e-6, metadata=option("ambient pressure floor", check=positive))
+
+
+def build(config):
+    from ..scene import Scene, smoothing_lengths, solver_options
+    from ..simulation import InitialConditions
+
+    s = config.scene
+    d = s.dimension
+    count_axis = int(round(2 * s.extent * s.resolution))
+    spacing = 2 * s.extent / count_axis
+    axis = -s.extent + (np.arange(count_axis) + 0.5) * spacing
+    positions = np.stack(np.meshgrid(*([axis] * d), indexing="ij"), axis=-1).reshape(-1, d)
+    r = np.linalg.norm(positions, axis=1)
+    velocities = -positions / np.maximum(r, 1e-12)[:, None]
+    count = len(positions)
+    masses = np.full(count, spacing**d)
+    density = np.ones(count)
+    margin = 2.0 * s.extent
+    initial = InitialConditions(
+        positions=positions,
+        velocities=velocities,
+        masses=masses,
+        entropies=np.full(count, s.pressure),
+        smoothing_lengths=smoothing_lengths(config, masses, density, d),
+        domain=Domain((-margin,) * d, (margin,) * d, (False,) * d),
+    )
+    return Scene(config, initial, solver_options(config), DESCRIPTION)
