@@ -52,7 +52,8 @@ def run_config(
     # Everything that can fail on the input happens before the run directory is touched.
     try:
         scene = build_scene(config)
-        sim = Simulation(scene.initial_conditions, scene.solver_options, device=config.run.device, scene=scene)
+        sim = Simulation(scene.initial_conditions, scene.solver_options, device=config.run.device, scene=scene,
+                         keep_last_good=write_output)
     except ConfigError:
         raise
     except ValueError as err:
@@ -63,20 +64,20 @@ def run_config(
 
         run_dir = RunDirectory(output_directory or default_output_directory(config), overwrite=overwrite)
         run_dir.write_config(config.to_dict())
+    metadata = {}
     if run_dir is not None:
-        run_dir.write_metadata(
-            {
-                "warp_version": wp.__version__,
-                "warp_sph_version": __version__,
-                "device": str(sim.device),
-                "device_name": sim.device.name,
-                "precision": config.run.precision,
-                "scene": config.scene_type,
-                "particle_count": sim.state.particle_count,
-                "integrator": sim.integrator.scheme,
-                "compiled_terms": compiled_terms(sim.options, sim.spec.frozen_particles),
-            }
-        )
+        metadata = {
+            "warp_version": wp.__version__,
+            "warp_sph_version": __version__,
+            "device": str(sim.device),
+            "device_name": sim.device.name,
+            "precision": config.run.precision,
+            "scene": config.scene_type,
+            "particle_count": sim.state.particle_count,
+            "integrator": sim.integrator.scheme,
+            "compiled_terms": compiled_terms(sim.options, sim.spec.frozen_particles),
+        }
+        run_dir.write_metadata(metadata)
     snapshots = 0
 
     def write_snapshot(s: Simulation):
@@ -94,8 +95,15 @@ def run_config(
     start = wallclock.perf_counter()
     try:
         completed = sim.run(config.time.t_end, config.output_interval, on_snapshot=write_snapshot, max_steps=max_steps)
-    except NonFiniteStateError:
-        # Everything already written stays as it is; the bad state itself is never written.
+    except NonFiniteStateError as err:
+        # Everything already written stays as it is; the bad state itself is never written, but the
+        # last state that passed the check is, as a final snapshot, so the failure can be inspected.
+        if run_dir is not None and sim.restore_last_good():
+            last = run_dir.pvd.entries()[-1][0] if run_dir.pvd.entries() else None
+            if last is None or sim.time > last:
+                write_snapshot(sim)
+            run_dir.write_metadata({**metadata, "failed": str(err), "last_good_time": sim.time,
+                                    "last_good_step": sim.step_count})
         raise
     wall = wallclock.perf_counter() - start
     return RunSummary(

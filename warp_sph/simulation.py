@@ -21,7 +21,7 @@ from .physics import HydroSolver, PhysicsSpec
 from .precision import PRECISIONS
 from .smoothing import get_smoothing_kernel
 from .space import Domain
-from .state import ParticleState, StateLayout
+from .state import PERSISTENT_FIELDS, ParticleState, StateLayout
 
 # No gradients are taken: skipping adjoint code halves compile time. Compile logs stay quiet.
 wp.config.enable_backward = False
@@ -174,7 +174,10 @@ def resolve_device(device: str | None):
 class Simulation:
     """An SPH gas simulation on one Warp device."""
 
-    def __init__(self, initial: InitialConditions, options: SolverOptions, device=None, scene=None):
+    def __init__(self, initial: InitialConditions, options: SolverOptions, device=None, scene=None,
+                 keep_last_good: bool = False):
+        """keep_last_good: keep a device copy of the state from the last passed NaN check (costs the
+        memory of the persistent fields), so that a failed run can still write its last good state."""
         options.validate()
         self.options = options
         self.initial = initial
@@ -239,6 +242,10 @@ class Simulation:
         self._time = 0.0
         self._dt = 0.0
         self._steps = 0
+        self._last_good = None
+        if keep_last_good:
+            self._last_good = {name: wp.empty_like(getattr(self.state, name)) for name in PERSISTENT_FIELDS
+                               if getattr(self.state, name) is not None}
         self.check_finite()
 
     # --- construction -------------------------------------------------------------------------
@@ -349,6 +356,7 @@ class Simulation:
         """Raise NonFiniteStateError naming the first bad particle, if any."""
         index = first_bad_particle(self.state)
         if index is None:
+            self._save_last_good()
             return
         details = describe_particle(self.state, index)
         pid = int(self.state.particle_id[index : index + 1].numpy()[0])
@@ -356,6 +364,27 @@ class Simulation:
             f"non-finite or non-positive state at step {self._steps}, t = {self._time:.6g}: particle {details}",
             step=self._steps, time=self._time, particle_id=pid,
         )
+
+    def _save_last_good(self):
+        if self._last_good is None:
+            return
+        for name, copy in self._last_good.items():
+            wp.copy(copy, getattr(self.state, name))
+        self._last_good_clock = (self._time, self._dt, self._steps)
+
+    def restore_last_good(self) -> bool:
+        """Put back the state of the last passed NaN check (needs keep_last_good=True). False if none."""
+        if self._last_good is None or not hasattr(self, "_last_good_clock"):
+            return False
+        with wp.ScopedDevice(self.device):
+            for name, copy in self._last_good.items():
+                wp.copy(getattr(self.state, name), copy)
+            self._time, self._dt, self._steps = self._last_good_clock
+            self.integrator.set_clock(self._time, self._time)
+            self.integrator.steps.fill_(self._steps)
+            self.integrator.derived_fields_current = False
+            self.refresh()
+        return True
 
     # --- reading state ------------------------------------------------------------------------
     def refresh(self):
