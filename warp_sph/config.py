@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from .integrators import INTEGRATORS
-from .physics.spec import VISCOSITY_MODELS
+from .physics.spec import VISCOSITY_MODELS, VISCOSITY_SWITCHES
 from .precision import PRECISIONS
 from .schema import (
     REQUIRED,
@@ -79,6 +79,20 @@ class ViscosityConfig:
     )
     epsilon: float = field(
         default=0.01, metadata=option("monaghan_gingold: softening of mu_ij, in units of h^2", check=positive)
+    )
+    switch: str = field(
+        default="none",
+        metadata=option(
+            "balsara: shear limiter (Balsara 1995); morris_monaghan: time-dependent alpha in [alpha_min, alpha] "
+            "(Morris & Monaghan 1997); morris_monaghan_balsara: both",
+            choices=VISCOSITY_SWITCHES,
+        ),
+    )
+    alpha_min: float = field(
+        default=0.1, metadata=option("morris_monaghan: floor of the time-dependent alpha", check=at_least(0.0))
+    )
+    decay: float = field(
+        default=0.1, metadata=option("morris_monaghan: alpha decays on the time scale h / (decay c)", check=positive)
     )
 
 

@@ -92,7 +92,10 @@ def _time_step_kernels(precision: str):
 
 @functools.cache
 def _update_kernels(spec: PhysicsSpec, has_entropy_rate: bool):
+    """Kick/drift and RK2 stage kernels. A time-dependent viscosity alpha is integrated like the
+    entropy and kept within [alpha_min, alpha_max]."""
     scalar = scalar_type(spec.precision)
+    has_alpha = spec.time_dependent_alpha
     vec = vector_type(spec.dimension, spec.precision)
     _, wrap = space_functions(spec.dimension, spec.precision, spec.periodic)
     frozen_particles = spec.frozen_particles
@@ -103,6 +106,7 @@ def _update_kernels(spec: PhysicsSpec, has_entropy_rate: bool):
         clock: wp.array(dtype=wp.float64), box_lower: vec, box_length: vec,
         acceleration: wp.array(dtype=vec), entropy_rate: wp.array(dtype=scalar), frozen: wp.array(dtype=wp.int32),
         position: wp.array(dtype=vec), velocity: wp.array(dtype=vec), entropy: wp.array(dtype=scalar),
+        alpha_rate: wp.array(dtype=scalar), alpha: wp.array(dtype=scalar), alpha_min: scalar, alpha_max: scalar,
     ):
         i = wp.tid()
         dt = scalar(clock[DT])
@@ -115,6 +119,8 @@ def _update_kernels(spec: PhysicsSpec, has_entropy_rate: bool):
             velocity[i] = v
             if wp.static(has_entropy_rate):
                 entropy[i] = entropy[i] + entropy_rate[i] * (half * dt)
+            if wp.static(has_alpha):
+                alpha[i] = wp.clamp(alpha[i] + alpha_rate[i] * (half * dt), alpha_min, alpha_max)
         position[i] = wrap(position[i] + v * dt, box_lower, box_length)
 
     @wp.kernel(module="unique", enable_backward=False)
@@ -122,6 +128,7 @@ def _update_kernels(spec: PhysicsSpec, has_entropy_rate: bool):
         clock: wp.array(dtype=wp.float64),
         acceleration: wp.array(dtype=vec), entropy_rate: wp.array(dtype=scalar), frozen: wp.array(dtype=wp.int32),
         velocity: wp.array(dtype=vec), entropy: wp.array(dtype=scalar),
+        alpha_rate: wp.array(dtype=scalar), alpha: wp.array(dtype=scalar), alpha_min: scalar, alpha_max: scalar,
     ):
         i = wp.tid()
         dt = scalar(clock[DT])
@@ -132,6 +139,8 @@ def _update_kernels(spec: PhysicsSpec, has_entropy_rate: bool):
             velocity[i] = velocity[i] + acceleration[i] * (half * dt)
             if wp.static(has_entropy_rate):
                 entropy[i] = entropy[i] + entropy_rate[i] * (half * dt)
+            if wp.static(has_alpha):
+                alpha[i] = wp.clamp(alpha[i] + alpha_rate[i] * (half * dt), alpha_min, alpha_max)
 
     @wp.kernel(module="unique", enable_backward=False)
     def rk2_predict(
@@ -139,6 +148,8 @@ def _update_kernels(spec: PhysicsSpec, has_entropy_rate: bool):
         acceleration: wp.array(dtype=vec), entropy_rate: wp.array(dtype=scalar), frozen: wp.array(dtype=wp.int32),
         position: wp.array(dtype=vec), velocity: wp.array(dtype=vec), entropy: wp.array(dtype=scalar),
         start_position: wp.array(dtype=vec), start_velocity: wp.array(dtype=vec), start_entropy: wp.array(dtype=scalar),
+        alpha_rate: wp.array(dtype=scalar), alpha: wp.array(dtype=scalar), alpha_min: scalar, alpha_max: scalar,
+        start_alpha: wp.array(dtype=scalar),
     ):
         i = wp.tid()
         dt = scalar(clock[DT])
@@ -147,6 +158,8 @@ def _update_kernels(spec: PhysicsSpec, has_entropy_rate: bool):
         start_position[i] = x
         start_velocity[i] = v
         start_entropy[i] = entropy[i]
+        if wp.static(has_alpha):
+            start_alpha[i] = alpha[i]
         moving = True
         if wp.static(frozen_particles):
             moving = frozen[i] == 0
@@ -155,6 +168,8 @@ def _update_kernels(spec: PhysicsSpec, has_entropy_rate: bool):
             velocity[i] = v + acceleration[i] * (half * dt)
             if wp.static(has_entropy_rate):
                 entropy[i] = entropy[i] + entropy_rate[i] * (half * dt)
+            if wp.static(has_alpha):
+                alpha[i] = wp.clamp(alpha[i] + alpha_rate[i] * (half * dt), alpha_min, alpha_max)
 
     @wp.kernel(module="unique", enable_backward=False)
     def rk2_correct(
@@ -162,6 +177,8 @@ def _update_kernels(spec: PhysicsSpec, has_entropy_rate: bool):
         acceleration: wp.array(dtype=vec), entropy_rate: wp.array(dtype=scalar), frozen: wp.array(dtype=wp.int32),
         position: wp.array(dtype=vec), velocity: wp.array(dtype=vec), entropy: wp.array(dtype=scalar),
         start_position: wp.array(dtype=vec), start_velocity: wp.array(dtype=vec), start_entropy: wp.array(dtype=scalar),
+        alpha_rate: wp.array(dtype=scalar), alpha: wp.array(dtype=scalar), alpha_min: scalar, alpha_max: scalar,
+        start_alpha: wp.array(dtype=scalar),
     ):
         i = wp.tid()
         dt = scalar(clock[DT])
@@ -174,6 +191,8 @@ def _update_kernels(spec: PhysicsSpec, has_entropy_rate: bool):
             velocity[i] = start_velocity[i] + acceleration[i] * dt
             if wp.static(has_entropy_rate):
                 entropy[i] = start_entropy[i] + entropy_rate[i] * dt
+            if wp.static(has_alpha):
+                alpha[i] = wp.clamp(start_alpha[i] + alpha_rate[i] * dt, alpha_min, alpha_max)
 
     return kick_drift, kick, rk2_predict, rk2_correct
 
@@ -182,7 +201,7 @@ class Integrator:
     """Advances a ParticleState with one HydroSolver; `scheme` is "leapfrog" or "rk2"."""
 
     def __init__(self, scheme: str, solver: HydroSolver, state: ParticleState, control: TimeStepControl,
-                 sort_interval: int = 0):
+                 sort_interval: int = 0, alpha_range: tuple[float, float] = (0.0, 0.0)):
         if scheme not in INTEGRATORS:
             raise ValueError(f"integrator {scheme!r}: must be one of {', '.join(INTEGRATORS)}")
         if scheme == "rk2" and state.start_position is None:
@@ -201,6 +220,8 @@ class Integrator:
         self._kick_drift, self._kick, self._predict, self._correct = _update_kernels(
             spec, state.entropy_rate is not None
         )
+        scalar = scalar_type(spec.precision)
+        self._alpha_args = [state.alpha_rate, state.alpha, scalar(alpha_range[0]), scalar(alpha_range[1])]
         self.clock = wp.zeros(5, dtype=wp.float64, device=self.device)
         self.steps = wp.zeros(1, dtype=wp.int64, device=self.device)
         self.dt_candidate = wp.full(1, 1.0e300, dtype=wp.float64, device=self.device)
@@ -242,13 +263,13 @@ class Integrator:
             self._choose_time_step()
             wp.launch(self._kick_drift, dim=s.particle_count,
                       inputs=[self.clock, self.box_lower, self.box_length, s.acceleration, s.entropy_rate, s.frozen],
-                      outputs=[s.position, s.velocity, s.entropy], device=self.device)
+                      outputs=[s.position, s.velocity, s.entropy] + self._alpha_args, device=self.device)
             if self._sort_due():
                 self.solver.sort_particles(s, self._sort_scratch)
             self.solver.evaluate(s)
             wp.launch(self._kick, dim=s.particle_count,
                       inputs=[self.clock, s.acceleration, s.entropy_rate, s.frozen],
-                      outputs=[s.velocity, s.entropy], device=self.device)
+                      outputs=[s.velocity, s.entropy] + self._alpha_args, device=self.device)
             # Density and pressure were computed at the new positions with the pre-kick entropy;
             # entropy changes only through viscosity, so they are current unless it is enabled.
             self.derived_fields_current = s.entropy_rate is None
@@ -258,7 +279,7 @@ class Integrator:
             if not self.derived_fields_current or self._sort_due():
                 self.solver.evaluate(s)
             self._choose_time_step()
-            start = [s.start_position, s.start_velocity, s.start_entropy]
+            start = [s.start_position, s.start_velocity, s.start_entropy] + self._alpha_args + [s.start_alpha]
             inputs = [self.clock, self.box_lower, self.box_length, s.acceleration, s.entropy_rate, s.frozen]
             wp.launch(self._predict, dim=s.particle_count, inputs=inputs,
                       outputs=[s.position, s.velocity, s.entropy] + start, device=self.device)

@@ -32,7 +32,8 @@ def solver_options(config: Config) -> SolverOptions:
         smoothing_kernel=config.smoothing.kernel,
         viscosity=None
         if viscosity is None
-        else ViscosityOptions(viscosity.model, viscosity.alpha, viscosity.beta, viscosity.epsilon),
+        else ViscosityOptions(viscosity.model, viscosity.alpha, viscosity.beta, viscosity.epsilon, viscosity.switch,
+                              viscosity.alpha_min, viscosity.decay),
         integrator=config.integrator.scheme,
         cfl=config.time.cfl,
         fixed_dt=config.time.dt,

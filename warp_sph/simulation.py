@@ -44,8 +44,14 @@ class NonFiniteStateError(RuntimeError):
 class ViscosityOptions:
     model: str = "monaghan_gingold"
     alpha: float = 1.0
+    """The coefficient; with a time-dependent switch, its maximum."""
     beta: float = 2.0
     epsilon: float = 0.01
+    switch: str = "none"
+    """none, balsara, morris_monaghan or morris_monaghan_balsara."""
+    alpha_min: float = 0.1
+    decay: float = 0.1
+    """Morris-Monaghan: alpha decays to alpha_min on the time scale h / (decay c)."""
 
 
 @dataclass(frozen=True)
@@ -195,6 +201,7 @@ class Simulation:
             viscosity=None if viscosity is None else viscosity.model,
             frozen_particles=initial.frozen is not None and bool(np.any(initial.frozen)),
             adaptive_h=options.adaptive_h,
+            viscosity_switch="none" if viscosity is None else viscosity.switch,
         )
         self.layout = StateLayout(
             dimension=self.dimension,
@@ -203,6 +210,8 @@ class Simulation:
             frozen=self.spec.frozen_particles,
             rk2=scheme == "rk2",
             adaptive_h=options.adaptive_h,
+            velocity_gradients=self.spec.velocity_gradients,
+            time_dependent_alpha=self.spec.time_dependent_alpha,
         )
         n = initial.particle_count
         with wp.ScopedDevice(self.device):
@@ -216,6 +225,9 @@ class Simulation:
             self.state.set_field("particle_id", np.arange(n, dtype=np.int32))
             if self.layout.frozen:
                 self.state.set_field("frozen", initial.frozen.astype(np.int32))
+            if self.layout.time_dependent_alpha:
+                # Start at the maximum: initial discontinuities need full viscosity at once.
+                self.state.set_field("alpha", np.full(n, viscosity.alpha))
             self.solver = HydroSolver(
                 self.spec,
                 initial.domain,
@@ -229,9 +241,12 @@ class Simulation:
                 eta=options.eta,
                 h_tolerance=options.h_tolerance,
                 h_iterations=options.h_iterations,
+                alpha_min=0.1 if viscosity is None else viscosity.alpha_min,
+                alpha_decay=0.1 if viscosity is None else viscosity.decay,
             )
             control = TimeStepControl(cfl=options.cfl, fixed_dt=options.fixed_dt, max_dt=options.max_dt)
-            self.integrator = Integrator(scheme, self.solver, self.state, control, options.sort_interval)
+            alpha_range = (0.0, 0.0) if viscosity is None else (viscosity.alpha_min, viscosity.alpha)
+            self.integrator = Integrator(scheme, self.solver, self.state, control, options.sort_interval, alpha_range)
             self.integrator.set_clock(0.0, 0.0)
             self.integrator.initialize()
             # Adaptive h: the initial guess may need a wider grid; settle it before the first step.

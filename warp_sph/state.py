@@ -30,6 +30,11 @@ FIELDS = {
     # optional
     "entropy_rate": ("scalar", "dA/dt from artificial viscosity [entropy/time]"),
     "frozen": ("int", "1 for buffer particles that keep their velocity and entropy"),
+    "velocity_divergence": ("scalar", "viscosity switches: SPH estimate of div v [1/time]"),
+    "velocity_curl": ("scalar", "viscosity switches: |curl v| [1/time]"),
+    "alpha": ("scalar", "time-dependent viscosity: per-particle alpha [1]"),
+    "alpha_rate": ("scalar", "time-dependent viscosity: d alpha / dt [1/time]"),
+    "start_alpha": ("scalar", "RK2 with time-dependent viscosity: alpha at the start of the step"),
     "omega": ("scalar", "adaptive h: grad-h correction Omega = 1 + h / (d rho) sum_j m_j dW/dh [1]"),
     "start_position": ("vector", "RK2: position at the start of the step"),
     "start_velocity": ("vector", "RK2: velocity at the start of the step"),
@@ -51,7 +56,7 @@ REQUIRED_FIELDS = (
 )
 """Fields that particles carry in every run; the first five (plus `particle_id`) define the state."""
 
-PERSISTENT_FIELDS = ("position", "velocity", "mass", "entropy", "smoothing_length", "particle_id", "frozen")
+PERSISTENT_FIELDS = ("position", "velocity", "mass", "entropy", "smoothing_length", "particle_id", "frozen", "alpha")
 """Fields that carry information across a step and must follow particles when they are reordered."""
 
 
@@ -63,6 +68,8 @@ class StateLayout:
     frozen: bool
     rk2: bool
     adaptive_h: bool = False
+    velocity_gradients: bool = False
+    time_dependent_alpha: bool = False
 
     @property
     def field_names(self) -> tuple[str, ...]:
@@ -73,8 +80,14 @@ class StateLayout:
             names.append("frozen")
         if self.adaptive_h:
             names.append("omega")
+        if self.velocity_gradients:
+            names += ["velocity_divergence", "velocity_curl"]
+        if self.time_dependent_alpha:
+            names += ["alpha", "alpha_rate"]
         if self.rk2:
             names += ["start_position", "start_velocity", "start_entropy"]
+            if self.time_dependent_alpha:
+                names.append("start_alpha")
         return tuple(names)
 
 

@@ -10,6 +10,9 @@ by Newton-Raphson inside a bisection bracket, starting from the previous h, to a
 tolerance; then Omega_i = 1 + h_i / (d rho_i) sum_j m_j dW(r_ij, h_i)/dh enters the forces.
 h is capped at `params.h_max` (the neighbour grid's reach); the solver enlarges the grid between
 batches when particles approach the cap (see solver.py).
+
+Viscosity switches need the velocity gradients, estimated in the same pass (Monaghan 1992):
+    (div v)_i = -1/rho_i sum_j m_j v_ij . grad_i W_ij,   (curl v)_i = -1/rho_i sum_j m_j v_ij x grad_i W_ij
 Threads run in hash-grid cell order so that neighbouring threads read neighbouring memory.
 """
 
@@ -42,6 +45,21 @@ def density_kernel(spec: PhysicsSpec):
     one = scalar(1.0)
     dim = scalar(spec.dimension)
     adaptive = spec.adaptive_h
+    gradients = spec.velocity_gradients
+    grad3 = wp.types.vector(3, scalar)
+    dimension = spec.dimension
+
+    @wp.func
+    def curl_term(v: vec, d: vec):
+        """v x d, as a 3-vector (z only in 2D, zero in 1D)."""
+        c = grad3(zero, zero, zero)
+        if wp.static(dimension == 2):
+            c[2] = v[0] * d[1] - v[1] * d[0]
+        if wp.static(dimension == 3):
+            c[0] = v[1] * d[2] - v[2] * d[1]
+            c[1] = v[2] * d[0] - v[0] * d[2]
+            c[2] = v[0] * d[1] - v[1] * d[0]
+        return c
 
     @wp.func
     def eta_power(eta_over_h: scalar):
@@ -63,9 +81,17 @@ def density_kernel(spec: PhysicsSpec):
         sound_speed: wp.array(dtype=scalar),
         omega: wp.array(dtype=scalar),
         h_status: wp.array(dtype=wp.int32),
+        velocity: wp.array(dtype=vec),
+        velocity_divergence: wp.array(dtype=scalar),
+        velocity_curl: wp.array(dtype=scalar),
     ):
         i = wp.hash_grid_point_id(grid, wp.tid())
         x_i = position[i]
+        v_i = vec()
+        if wp.static(gradients):
+            v_i = velocity[i]
+        div_sum = scalar(0.0)
+        curl_sum = grad3(zero, zero, zero)
         p_i = grid_point(x_i, params.grid_lower, params.grid_scale)
         h = scalar(smoothing_length[i])
         rho = scalar(0.0)
@@ -80,14 +106,24 @@ def density_kernel(spec: PhysicsSpec):
             for iteration in range(params.h_iterations):
                 rho = zero
                 drho_dh = zero
+                div_sum = zero
+                curl_sum = grad3(zero, zero, zero)
                 reach = support * h
                 query = wp.hash_grid_query(grid, p_i, reach * params.grid_max_scale)
                 for j in query:
-                    r = wp.length(displacement(x_i, position[j], params.box_length))
+                    d = displacement(x_i, position[j], params.box_length)
+                    r = wp.length(d)
                     if r < reach:
                         w = kernel_value(r, h)
+                        dw = kernel_derivative(r, h)
                         rho += mass[j] * w
-                        drho_dh -= mass[j] * (dim * w + r * kernel_derivative(r, h)) / h
+                        drho_dh -= mass[j] * (dim * w + r * dw) / h
+                        if wp.static(gradients):
+                            if r > zero:
+                                v_ij = v_i - velocity[j]
+                                scale = mass[j] * dw / r
+                                div_sum += scale * wp.dot(v_ij, d)
+                                curl_sum += scale * curl_term(v_ij, d)
                 target = m_i * eta_power(params.eta / h)
                 mismatch = rho - target
                 if wp.abs(mismatch) <= params.h_tolerance * target:
@@ -116,9 +152,19 @@ def density_kernel(spec: PhysicsSpec):
             reach = support * h
             query = wp.hash_grid_query(grid, p_i, params.query_radius)
             for j in query:
-                r = wp.length(displacement(x_i, position[j], params.box_length))
+                d = displacement(x_i, position[j], params.box_length)
+                r = wp.length(d)
                 if r < reach:
                     rho += mass[j] * kernel_value(r, h)
+                    if wp.static(gradients):
+                        if r > zero:
+                            v_ij = v_i - velocity[j]
+                            scale = mass[j] * kernel_derivative(r, h) / r
+                            div_sum += scale * wp.dot(v_ij, d)
+                            curl_sum += scale * curl_term(v_ij, d)
+        if wp.static(gradients):
+            velocity_divergence[i] = -div_sum / rho
+            velocity_curl[i] = wp.length(curl_sum) / rho
         p = entropy[i] * wp.pow(rho, params.gamma)
         density[i] = rho
         pressure[i] = p

@@ -10,6 +10,12 @@ Springel (2010, ARA&A 48, 391). With per-particle h the pressure term is written
 own kernel (Springel & Hernquist 2002 with f_i = 1): it is the form consistent with the density sum,
 so the pairwise forces stay antisymmetric (momentum exact) and dE/dt = 0 without viscosity.
 The signal velocity v_sig,i = max_j (c_i + c_j - 3 min(w_ij, 0)) (Monaghan 1997) sets the time step.
+Viscosity switches (compiled in only when chosen):
+  balsara (Balsara 1995): Pi_ij *= (f_i + f_j)/2, f_i = |div v|_i / (|div v|_i + |curl v|_i + 1e-4 c_i/h_i);
+  morris_monaghan (Morris & Monaghan 1997): per-particle alpha_i with
+      d alpha_i/dt = -(alpha_i - alpha_min) decay c_i / h_i + max(-div v_i, 0) (alpha_max - alpha_i),
+  alpha_ij = (alpha_i + alpha_j)/2 replaces alpha (alpha_max = the configured alpha) and the quadratic
+  term scales with alpha_ij / alpha_max; morris_monaghan_balsara multiplies the source by f_i.
 With adaptive h the pressure terms carry the grad-h factors: P_i / (Omega_i rho_i^2) (Springel &
 Hernquist 2002; Price 2012), which keeps energy conservation exact in the time-continuous limit.
 """
@@ -42,6 +48,9 @@ def force_kernel(spec: PhysicsSpec):
     three = scalar(3.0)
     viscous = spec.viscosity is not None
     adaptive = spec.adaptive_h
+    balsara = spec.balsara
+    time_dependent = spec.time_dependent_alpha
+    gradients = spec.velocity_gradients
     pi_ij = viscosity_function(spec.viscosity, spec.precision) if viscous else None
 
     @wp.kernel(module="unique", enable_backward=False)
@@ -59,6 +68,10 @@ def force_kernel(spec: PhysicsSpec):
         signal_velocity: wp.array(dtype=scalar),
         entropy_rate: wp.array(dtype=scalar),
         omega: wp.array(dtype=scalar),
+        velocity_divergence: wp.array(dtype=scalar),
+        velocity_curl: wp.array(dtype=scalar),
+        alpha: wp.array(dtype=scalar),
+        alpha_rate: wp.array(dtype=scalar),
     ):
         i = wp.hash_grid_point_id(grid, wp.tid())
         x_i = position[i]
@@ -71,6 +84,15 @@ def force_kernel(spec: PhysicsSpec):
             p_over_rho2_i = p_over_rho2_i / omega[i]
         accel = vec()
         heating = zero
+        f_i = one
+        alpha_i = zero
+        if wp.static(viscous):
+            alpha_i = params.viscosity_alpha
+        if wp.static(gradients):
+            div_i = wp.abs(velocity_divergence[i])
+            f_i = div_i / (div_i + velocity_curl[i] + scalar(1.0e-4) * c_i / h_i + scalar(1.0e-30))
+        if wp.static(time_dependent):
+            alpha_i = alpha[i]
         v_sig_max = c_i
         query = wp.hash_grid_query(
             grid, grid_point(x_i, params.grid_lower, params.grid_scale), params.query_radius
@@ -98,10 +120,19 @@ def force_kernel(spec: PhysicsSpec):
                     if wp.static(viscous):
                         if w < zero:
                             dw_mean = half * (dw_i + dw_j)
+                            alpha_ij = params.viscosity_alpha
+                            beta_ij = params.viscosity_beta
+                            if wp.static(time_dependent):
+                                alpha_ij = half * (alpha_i + alpha[j])
+                                beta_ij = params.viscosity_beta * alpha_ij / params.viscosity_alpha
                             visc = pi_ij(
                                 w, r, half * (h_i + h_j), c_i, c_j, rho_i, rho_j,
-                                params.viscosity_alpha, params.viscosity_beta, params.viscosity_epsilon,
+                                alpha_ij, beta_ij, params.viscosity_epsilon,
                             )
+                            if wp.static(balsara):
+                                div_j = wp.abs(velocity_divergence[j])
+                                f_j = div_j / (div_j + velocity_curl[j] + scalar(1.0e-4) * c_j / h_j + scalar(1.0e-30))
+                                visc = visc * half * (f_i + f_j)
                             scale += visc * dw_mean
                             heating += m_j * visc * w * dw_mean
                     accel -= (m_j * scale) * unit
@@ -109,5 +140,10 @@ def force_kernel(spec: PhysicsSpec):
         signal_velocity[i] = v_sig_max
         if wp.static(viscous):
             entropy_rate[i] = half * (params.gamma - one) / wp.pow(rho_i, params.gamma - one) * heating
+        if wp.static(time_dependent):
+            source = wp.max(-velocity_divergence[i], zero) * (params.viscosity_alpha - alpha_i)
+            if wp.static(balsara):
+                source = source * f_i
+            alpha_rate[i] = source - (alpha_i - params.alpha_min) * params.alpha_decay * c_i / h_i
 
     return compute_forces

@@ -35,6 +35,8 @@ class HydroSolver:
         eta: float = 1.2,
         h_tolerance: float = 1e-4,
         h_iterations: int = 30,
+        alpha_min: float = 0.1,
+        alpha_decay: float = 0.1,
     ):
         self.spec = spec
         self.domain = domain
@@ -54,6 +56,8 @@ class HydroSolver:
         params.eta = scalar(eta)
         params.h_tolerance = scalar(h_tolerance)
         params.h_iterations = int(h_iterations)
+        params.alpha_min = scalar(alpha_min)
+        params.alpha_decay = scalar(alpha_decay)
         self.params = params
         # Periodic minimum image needs the box to be at least two interaction radii long.
         periodic_lengths = [length for length, p in zip(domain.lengths, domain.periodic) if p]
@@ -93,7 +97,8 @@ class HydroSolver:
             self._density,
             dim=state.particle_count,
             inputs=[self.grid.id, self.params, state.position, state.mass, state.smoothing_length, state.entropy],
-            outputs=[state.density, state.pressure, state.sound_speed, state.omega, self.h_status],
+            outputs=[state.density, state.pressure, state.sound_speed, state.omega, self.h_status, state.velocity,
+                     state.velocity_divergence, state.velocity_curl],
             device=self.device,
         )
 
@@ -112,7 +117,8 @@ class HydroSolver:
                 state.pressure,
                 state.sound_speed,
             ],
-            outputs=[state.acceleration, state.signal_velocity, state.entropy_rate, state.omega],
+            outputs=[state.acceleration, state.signal_velocity, state.entropy_rate, state.omega,
+                     state.velocity_divergence, state.velocity_curl, state.alpha, state.alpha_rate],
             device=self.device,
         )
 

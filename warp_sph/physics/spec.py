@@ -8,6 +8,7 @@ import warp as wp
 from ..precision import grid_vector_type, scalar_type, vector_type
 
 VISCOSITY_MODELS = ("monaghan_gingold", "signal_velocity")
+VISCOSITY_SWITCHES = ("none", "balsara", "morris_monaghan", "morris_monaghan_balsara")
 
 
 @dataclass(frozen=True)
@@ -24,10 +25,27 @@ class PhysicsSpec:
     """Buffer particles that keep their velocity and entropy (shock-tube ends)."""
     adaptive_h: bool = False
     """Solve h_i = eta (m_i / rho_i)^(1/d) with the density, and add the grad-h terms Omega_i."""
+    viscosity_switch: str = "none"
+    """One of VISCOSITY_SWITCHES: Balsara's shear limiter, a time-dependent alpha, or both."""
+
+    @property
+    def balsara(self) -> bool:
+        return self.viscosity is not None and self.viscosity_switch in ("balsara", "morris_monaghan_balsara")
+
+    @property
+    def time_dependent_alpha(self) -> bool:
+        return self.viscosity is not None and self.viscosity_switch.startswith("morris_monaghan")
+
+    @property
+    def velocity_gradients(self) -> bool:
+        """div v and |curl v| are needed (by either switch)."""
+        return self.balsara or self.time_dependent_alpha
 
     def __post_init__(self):
         if self.viscosity is not None and self.viscosity not in VISCOSITY_MODELS:
             raise ValueError(f"viscosity model {self.viscosity!r}: must be one of {', '.join(VISCOSITY_MODELS)}")
+        if self.viscosity_switch not in VISCOSITY_SWITCHES:
+            raise ValueError(f"viscosity switch {self.viscosity_switch!r}: must be one of {', '.join(VISCOSITY_SWITCHES)}")
         if len(self.periodic) != self.dimension:
             raise ValueError("periodic must have one flag per dimension")
 
@@ -55,5 +73,7 @@ def physics_parameters_type(dimension: int, precision: str):
         h_tolerance: scalar
         h_max: scalar
         h_iterations: int
+        alpha_min: scalar
+        alpha_decay: scalar
 
     return PhysicsParameters
