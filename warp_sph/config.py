@@ -1,6 +1,8 @@
 """The config schema: every TOML table and key a scene file may hold, with defaults and checks.
 
-Precedence: defaults < file < `--set key=value` overrides < explicit CLI flags (--device, --precision).
+Precedence: defaults < file < `preset` < `--set key=value` overrides < explicit CLI flags
+(--device, --precision). A top-level `preset = "fast" | "balanced" | "accurate"` picks a point on the
+speed-accuracy trade (see PRESETS).
 The `[scene]` table is chosen by `scene.type` (see `warp_sph.scenes`); a `[physics.<term>]` table's
 presence enables that term.
 """
@@ -32,6 +34,42 @@ from .schema import (
 from .smoothing import SMOOTHING_KERNELS
 
 H_MODES = ("uniform", "per_particle", "adaptive")
+
+# Points on the speed-accuracy trade. A preset sets its keys over the file's values
+# (defaults < file < preset < --set < flags), so that `--set preset=accurate` turns any scene into its
+# accurate variant; change single keys of a preset with --set. Viscosity keys apply only where the
+# scene enables viscosity. Measured cost and error: README and benchmarks/RESULTS.md.
+PRESETS: dict[str, dict[str, object]] = {
+    "fast": {
+        "smoothing.kernel": "cubic_spline", "smoothing.eta": 1.2, "smoothing.h_mode": "uniform",
+        "run.precision": "float32", "time.cfl": 0.3, "physics.viscosity.switch": "none",
+    },
+    "balanced": {
+        "smoothing.kernel": "cubic_spline", "smoothing.eta": 1.2, "smoothing.h_mode": "adaptive",
+        "run.precision": "float32", "time.cfl": 0.25, "physics.viscosity.switch": "balsara",
+    },
+    "accurate": {
+        "smoothing.kernel": "quartic_spline", "smoothing.eta": 1.0, "smoothing.h_mode": "adaptive",
+        "run.precision": "float64", "time.cfl": 0.2, "physics.viscosity.switch": "balsara",
+    },
+}
+
+
+def apply_preset(data: dict, name) -> None:
+    """Set the keys of preset `name` in `data` (in place)."""
+    if name not in PRESETS:
+        raise ConfigError("preset", name, "must be one of " + ", ".join(repr(p) for p in PRESETS))
+    for dotted, value in PRESETS[name].items():
+        *tables, leaf = dotted.split(".")
+        if dotted.startswith("physics.viscosity.") and not isinstance(data.get("physics", {}).get("viscosity"), dict):
+            continue
+        node = data
+        for table in tables:
+            node = node.setdefault(table, {})
+            if not isinstance(node, dict):
+                break
+        else:
+            node[leaf] = value
 
 
 @dataclass(frozen=True)
@@ -199,11 +237,21 @@ def load_config(source, overrides=(), device: str | None = None, precision: str 
     else:
         data = load_toml(source)
         name = Path(source).stem
+    parsed_overrides = []
     for item in overrides:
         key, sep, raw = item.partition("=")
         if not sep or not key.strip():
             raise ConfigError("--set", item, "expected KEY=VALUE, e.g. --set time.t_end=0.1")
-        set_dotted(data, key.strip(), raw.strip())
+        parsed_overrides.append((key.strip(), raw.strip()))
+    for key, raw in parsed_overrides:
+        if key == "preset":
+            set_dotted(data, key, raw)
+    preset = data.pop("preset", None)
+    if preset is not None:
+        apply_preset(data, preset)
+    for key, raw in parsed_overrides:
+        if key != "preset":
+            set_dotted(data, key, raw)
     if device is not None:
         set_dotted(data, "run.device", device)
     if precision is not None:

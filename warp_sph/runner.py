@@ -123,6 +123,10 @@ def compiled_terms(options, frozen_particles: bool) -> list[str]:
     terms = ["density_summation", "entropy_eos", "pressure_force", "cfl_signal_velocity"]
     if options.viscosity is not None:
         terms += [f"viscosity:{options.viscosity.model}", "viscous_entropy_rate"]
+        if options.viscosity.switch != "none":
+            terms.append(f"viscosity_switch:{options.viscosity.switch}")
+    if options.adaptive_h:
+        terms += ["adaptive_smoothing_length", "grad_h_terms"]
     if frozen_particles:
         terms.append("frozen_buffer_particles")
     return terms
