@@ -1,9 +1,12 @@
 """1D Riemann problem (Sod 1978; Toro 2009, ch. 4): two uniform states meeting at x0.
 
 Particles have equal masses m = rho_L / resolution, so the right state's spacing is m / rho_R.
-Boundaries: open, with frozen buffer particles beyond each end of `domain` (4 interaction radii of
-the largest h): they keep their state and move with their initial velocity, so particles inside the
-domain always see a full neighbourhood and the waves never meet an edge before leaving the domain.
+Boundaries: open. Live particles fill `domain` extended on each side by (|u| + c) t_end of that
+side's state, the farthest a signal from the ends can travel by t_end, so that what the ends do never
+reaches the domain (this matters for streaming states such as Toro's test 5, where the gas upstream
+of the domain flows into it). Beyond that sit frozen buffer particles, 4 interaction radii of the
+largest h wide, that keep their state and move with their initial velocity: particles inside
+always see a full neighbourhood.
 Vacuum states (density 0) cannot be represented by particles and are rejected.
 """
 
@@ -57,8 +60,11 @@ def build(config):
     # The buffer must hold a full neighbourhood for any h the smoothing table can produce.
     h_guess = config.smoothing.h or config.smoothing.eta * max(spacing_left, spacing_right)
     buffer = BUFFER_RADII * kernel.support * h_guess
-    count_left = int(np.floor((s.x0 - x_min + buffer) / spacing_left))
-    count_right = int(np.floor((x_max - s.x0 + buffer) / spacing_right))
+    reach_left = (abs(s.left.velocity) + np.sqrt(gamma * s.left.pressure / s.left.density)) * config.time.t_end
+    reach_right = (abs(s.right.velocity) + np.sqrt(gamma * s.right.pressure / s.right.density)) * config.time.t_end
+    live_lower, live_upper = x_min - reach_left, x_max + reach_right
+    count_left = int(np.floor((s.x0 - live_lower + buffer) / spacing_left))
+    count_right = int(np.floor((live_upper - s.x0 + buffer) / spacing_right))
     x_left = s.x0 - (np.arange(count_left)[::-1] + 0.5) * spacing_left
     x_right = s.x0 + (np.arange(count_right) + 0.5) * spacing_right
     x = np.concatenate([x_left, x_right])
@@ -68,7 +74,7 @@ def build(config):
     velocity = np.where(is_left, s.left.velocity, s.right.velocity)
     masses = np.full(len(x), mass)
     h = smoothing_lengths(config, masses, density, 1)
-    frozen = (x < x_min) | (x > x_max)
+    frozen = (x < live_lower) | (x > live_upper)
     # The grid box covers the buffers plus room for them to drift during the run.
     drift = config.time.t_end * max(abs(s.left.velocity), abs(s.right.velocity))
     margin = kernel.support * float(h.max()) + drift
@@ -89,4 +95,4 @@ def build(config):
         s.x0,
     )
     return Scene(config, initial, solver_options(config), DESCRIPTION, exact_solution=exact,
-                 info={"live_domain": (x_min, x_max)})
+                 info={"domain": (x_min, x_max), "live_domain": (live_lower, live_upper)})

@@ -1,0 +1,502 @@
+"""One function per validation problem: run it at a list of resolutions on a device, return metrics.
+
+Every function returns a dict (JSON-ready except for the ``plot`` entry, which holds numpy arrays
+for the figures of the highest resolution that finished)::
+
+    {"problem", "kind", "config", "device", "t_end", "resolution_meaning", "definitions",
+     "columns": [[key, header, format], ...],   # what the report tables show, in order
+     "runs": [{"resolution", "particles", "steps", "build_s", "wall_s", "finite", "failure", ...}],
+     "summary": {...}, "plot": {...}}
+
+``build_s`` is the construction time (scene set-up and, on a cold kernel cache, compilation);
+``wall_s`` the time spent stepping (synchronised; analysis between checkpoints excluded). A run
+that hits a non-finite state (or a collapsed time step) is kept with ``finite = False``, the
+message in ``failure`` and NaN metrics. All runs use ``Simulation.from_config`` with dotted
+overrides and write no output files.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from functools import partial
+from pathlib import Path
+
+import numpy as np
+import warp as wp
+
+from ..analysis.profiles import (
+    fit_growth_rate,
+    gresho_azimuthal_velocity,
+    kh_mode_amplitude,
+    noh_shock_speed,
+    noh_solution,
+)
+from ..analysis.sedov import SedovSolution
+from ..config import load_config
+from ..simulation import NonFiniteStateError, Simulation
+from .metrics import (
+    azimuthal_velocity,
+    convergence_orders,
+    l1_error,
+    peak_radius,
+    radial_distance,
+    radial_profile,
+    threshold_radius,
+)
+
+CONFIGS_DIR = Path(__file__).resolve().parent.parent.parent / "configs"
+RIEMANN_PROBLEMS = ("sod", "toro_1", "toro_2", "toro_3", "toro_4", "toro_5")
+RIEMANN_WINDOW = (0.1, 0.9)
+
+# Default and quick settings per problem (resolutions, and t_end where the problem sets one).
+SETTINGS = {
+    "riemann": {"default": {"resolutions": (200, 400, 800)}, "quick": {"resolutions": (100, 200)}},
+    "sedov_2d": {"default": {"resolutions": (64, 128)}, "quick": {"resolutions": (32, 64)}},
+    "sedov_3d": {"default": {"resolutions": (24, 32)}, "quick": {"resolutions": (16, 24)}},
+    "noh_2d": {"default": {"resolutions": (50, 100), "t_end": 0.6}, "quick": {"resolutions": (30, 50), "t_end": 0.3}},
+    "gresho": {"default": {"resolutions": (32, 64), "t_end": 1.0}, "quick": {"resolutions": (24, 32), "t_end": 0.2}},
+    "kelvin_helmholtz": {
+        "default": {"resolutions": (64, 128), "t_end": 2.0, "fit_window": (0.25, 0.8)},
+        "quick": {"resolutions": (32,), "t_end": 0.5, "fit_window": None},
+    },
+}
+
+BASE_COLUMNS = [
+    ["resolution", "resolution", "d"],
+    ["particles", "particles", "d"],
+    ["steps", "steps", "d"],
+    ["build_s", "build s", ".2f"],
+    ["wall_s", "wall s", ".2f"],
+]
+
+
+def _settings(key: str, quick: bool) -> dict:
+    return dict(SETTINGS[key]["quick" if quick else "default"])
+
+
+def _config_path(name: str, configs_dir) -> Path:
+    path = Path(configs_dir or CONFIGS_DIR) / f"{name}.toml"
+    if not path.is_file():
+        raise FileNotFoundError(f"validation config {path} not found")
+    return path
+
+
+def _display_path(path: Path) -> str:
+    try:
+        return str(Path(path).resolve().relative_to(CONFIGS_DIR.parent))
+    except ValueError:
+        return str(path)
+
+
+def _log(log, message: str):
+    if log is not None:
+        log(message)
+
+
+def _run(config: Path, overrides: list[str], device, checkpoints, on_checkpoint=None):
+    """Build and advance through `checkpoints` (increasing times); on_checkpoint(sim) after each.
+
+    Returns (sim, record). Timing of on_checkpoint is excluded from wall_s.
+    """
+    t0 = time.perf_counter()
+    sim = Simulation.from_config(config, overrides=overrides, device=device)
+    wp.synchronize_device(sim.device)
+    record = {"particles": int(sim.state.particle_count), "build_s": time.perf_counter() - t0,
+              "finite": True, "failure": None}
+    wall = 0.0
+    t1 = time.perf_counter()
+    try:
+        if on_checkpoint is not None and checkpoints and checkpoints[0] <= 0.0:
+            on_checkpoint(sim)
+        for t in checkpoints:
+            if t <= 0.0:
+                continue
+            t1 = time.perf_counter()
+            sim.advance_to(t)
+            wp.synchronize_device(sim.device)
+            wall += time.perf_counter() - t1
+            if on_checkpoint is not None:
+                on_checkpoint(sim)
+    except (NonFiniteStateError, RuntimeError) as exc:
+        wall += time.perf_counter() - t1 if sim.time > 0.0 else 0.0
+        record["finite"] = False
+        record["failure"] = f"{type(exc).__name__}: {exc}"
+    record["steps"] = int(sim.step_count)
+    record["wall_s"] = wall
+    record["t_reached"] = float(sim.time)
+    if record["finite"]:
+        for name in ("position", "velocity", "density", "pressure"):
+            if not np.all(np.isfinite(sim.get(name))):
+                record["finite"] = False
+                record["failure"] = f"non-finite {name} at the end"
+                break
+    return sim, record
+
+
+def _t_end(config: Path, overrides) -> float:
+    return float(load_config(config, overrides=overrides).time.t_end)
+
+
+def _base_result(problem, kind, config, device, t_end, resolution_meaning, definitions, columns):
+    return {
+        "problem": problem,
+        "kind": kind,
+        "config": _display_path(config),
+        "device": str(wp.get_device(device) if device not in (None, "auto") else wp.get_device()),
+        "t_end": t_end,
+        "resolution_meaning": resolution_meaning,
+        "definitions": definitions,
+        "columns": BASE_COLUMNS + columns,
+        "runs": [],
+        "summary": {},
+        "plot": {},
+    }
+
+
+def _add_orders(runs, keys):
+    """run[k]["order_<key>"] = order between run k-1 and k (None for the first)."""
+    resolutions = [r["resolution"] for r in runs]
+    for key in keys:
+        orders = convergence_orders(resolutions, [r.get(key, math.nan) for r in runs])
+        runs[0][f"order_{key}"] = None
+        for run, order in zip(runs[1:], orders):
+            run[f"order_{key}"] = order
+
+
+def _nan_metrics(record, keys):
+    for key in keys:
+        record.setdefault(key, math.nan)
+
+
+# ---------------------------------------------------------------------------------------- riemann
+def validate_riemann(problem: str = "sod", resolutions=None, device=None, quick: bool = False, configs_dir=None,
+                     t_end: float | None = None, log=None) -> dict:
+    """Shock tube `problem` (a riemann_1d config: sod, toro_1..toro_5) against the exact solution.
+
+    L1 of density, velocity, pressure over the live particles with 0.1 <= x <= 0.9 at the config's
+    t_end; orders between consecutive resolutions; min density / pressure of the live (non-frozen)
+    particles (positivity).
+    """
+    settings = _settings("riemann", quick)
+    resolutions = tuple(resolutions or settings["resolutions"])
+    config = _config_path(problem, configs_dir)
+    keys = ("l1_density", "l1_velocity", "l1_pressure")
+    columns = [["l1_density", "L1 rho", ".3e"], ["order_l1_density", "order rho", ".2f"],
+               ["l1_velocity", "L1 u", ".3e"], ["order_l1_velocity", "order u", ".2f"],
+               ["l1_pressure", "L1 P", ".3e"], ["order_l1_pressure", "order P", ".2f"],
+               ["min_density", "min rho", ".3g"], ["min_pressure", "min P", ".3g"], ["finite", "finite", ""]]
+    result = None
+    best = None
+    for n in resolutions:
+        overrides = [f"scene.resolution={n}"]
+        if t_end is not None:
+            overrides.append(f"time.t_end={t_end}")
+        _log(log, f"  {problem}: resolution {n}")
+        t_stop = _t_end(config, overrides)
+        if result is None:
+            result = _base_result(problem, "riemann", config, device, t_stop,
+                                  "particles per unit length in the left state",
+                                  {"l1": f"over the live particles with {RIEMANN_WINDOW[0]} <= x <= "
+                                         f"{RIEMANN_WINDOW[1]} at t_end",
+                                   "min_density/min_pressure": "minimum over the live (non-frozen) particles"},
+                                  columns)
+        sim, record = _run(config, overrides, device, [t_stop])
+        record["resolution"] = n
+        if record["finite"]:
+            x = sim.get("position")[:, 0]
+            rho, u, p = sim.get("density"), sim.get("velocity")[:, 0], sim.get("pressure")
+            live = ~sim.get("frozen").astype(bool) if sim.layout.frozen else np.ones(len(x), bool)
+            window = live & (x >= RIEMANN_WINDOW[0]) & (x <= RIEMANN_WINDOW[1])
+            rho_e, u_e, p_e = sim.scene.exact_solution.sample(x, sim.time)
+            record.update(
+                measured=int(window.sum()),
+                l1_density=l1_error(rho, rho_e, window),
+                l1_velocity=l1_error(u, u_e, window),
+                l1_pressure=l1_error(p, p_e, window),
+                min_density=float(rho[live].min()),
+                min_pressure=float(p[live].min()),
+            )
+            best = (sim, x[live], rho[live], u[live], p[live])
+        _nan_metrics(record, keys + ("min_density", "min_pressure"))
+        result["runs"].append(record)
+    _add_orders(result["runs"], keys)
+    if best is not None:
+        sim, x, rho, u, p = best
+        lo, hi = sim.scene.info.get("live_domain", (0.0, 1.0))
+        xe = np.linspace(min(lo, float(x.min())), max(hi, float(x.max())), 2001)
+        rho_e, u_e, p_e = sim.scene.exact_solution.sample(xe, sim.time)
+        order = np.argsort(x)
+        result["plot"] = {"resolution": sim.scene.config.scene.resolution, "time": sim.time,
+                          "x": x[order], "density": rho[order], "velocity": u[order], "pressure": p[order],
+                          "x_exact": xe, "density_exact": rho_e, "velocity_exact": u_e, "pressure_exact": p_e,
+                          "window": RIEMANN_WINDOW}
+    return result
+
+
+# ---------------------------------------------------------------------------------------- sedov
+def validate_sedov(dimension: int = 3, resolutions=None, device=None, quick: bool = False, configs_dir=None,
+                   t_end: float | None = None, log=None) -> dict:
+    """Sedov-Taylor blast (configs sedov_2d / sedov_3d) against the similarity solution at t_end.
+
+    Shock radius: the radius of the maximum of the radially binned density (bin width = the initial
+    lattice spacing, parabola-refined; `peak_radius`), relative to SedovSolution.shock_radius(t_end);
+    the radius of the single densest particle is reported too. L1 density over the particles with
+    r < 1.2 R_exact. Peak density (binned, and the densest particle) over the strong-shock
+    compression (gamma + 1)/(gamma - 1).
+    """
+    problem = f"sedov_{dimension}d"
+    settings = _settings(problem, quick)
+    resolutions = tuple(resolutions or settings["resolutions"])
+    config = _config_path(problem, configs_dir)
+    columns = [["shock_radius", "R shock", ".4f"], ["shock_radius_exact", "R exact", ".4f"],
+               ["shock_radius_rel_error", "R rel err", "+.3f"], ["r_max_particle", "R (densest particle)", ".4f"],
+               ["l1_density", "L1 rho (r<1.2R)", ".3e"], ["order_l1_density", "order", ".2f"],
+               ["peak_ratio", "peak/compr. (binned)", ".3f"], ["peak_ratio_particle", "peak/compr. (particle)", ".3f"],
+               ["finite", "finite", ""]]
+    result = None
+    best = None
+    for n in resolutions:
+        overrides = [f"scene.resolution={n}"]
+        if t_end is not None:
+            overrides.append(f"time.t_end={t_end}")
+        _log(log, f"  {problem}: resolution {n}")
+        t_stop = _t_end(config, overrides)
+        sim, record = _run(config, overrides, device, [t_stop])
+        s = sim.scene.config.scene
+        gamma = sim.options.gamma
+        exact = SedovSolution(dimension, gamma, energy=s.energy, density=s.density)
+        big_r = exact.shock_radius(t_stop)
+        compression = (gamma + 1.0) / (gamma - 1.0)
+        if result is None:
+            result = _base_result(
+                problem, "sedov", config, device, t_stop, "particles per unit length (lattice)",
+                {"l1": "density, over the particles with r < 1.2 R_exact",
+                 "shock_radius": "radius of the maximum of the radially binned density (bins one lattice "
+                                 "spacing wide, mean density per bin, parabola-refined peak)",
+                 "r_max_particle": "radius of the particle with the largest density",
+                 "peak_ratio": "max density (binned profile / single particle) over (gamma+1)/(gamma-1)"},
+                columns)
+        record.update(resolution=n, shock_radius_exact=big_r, compression=compression)
+        if record["finite"]:
+            r = radial_distance(sim.get("position"), sim.scene.info["centre"])
+            rho = sim.get("density")
+            spacing = s.box_size / s.resolution
+            r_max = 0.5 * s.box_size
+            centres, prof, _ = radial_profile(r, rho, r_max, max(4, int(round(r_max / spacing))))
+            rho_e = exact.sample(r, t_stop)[0]
+            inside = r < 1.2 * big_r
+            k = int(np.argmax(rho))
+            radius = peak_radius(centres, prof)
+            record.update(
+                shock_radius=radius,
+                shock_radius_rel_error=radius / big_r - 1.0,
+                r_max_particle=float(r[k]),
+                l1_density=l1_error(rho, rho_e, inside),
+                peak_ratio=float(np.nanmax(prof)) / compression,
+                peak_ratio_particle=float(rho[k]) / compression,
+            )
+            best = (sim, r, rho, centres, prof, exact, t_stop, big_r)
+        _nan_metrics(record, ("shock_radius", "shock_radius_rel_error", "r_max_particle", "l1_density",
+                              "peak_ratio", "peak_ratio_particle"))
+        result["runs"].append(record)
+    _add_orders(result["runs"], ("l1_density",))
+    if best is not None:
+        sim, r, rho, centres, prof, exact, t_stop, big_r = best
+        re = np.linspace(0.0, float(centres[-1]), 1001)
+        result["plot"] = {"resolution": sim.scene.config.scene.resolution, "time": t_stop, "r": r, "density": rho,
+                          "r_bins": centres, "density_bins": prof, "r_exact": re,
+                          "density_exact": exact.sample(re, t_stop)[0], "shock_radius_exact": big_r}
+    return result
+
+
+# ---------------------------------------------------------------------------------------- noh
+def validate_noh(resolutions=None, device=None, quick: bool = False, configs_dir=None, t_end: float | None = None,
+                 log=None) -> dict:
+    """2D Noh implosion (config noh_2d) at t_end (default 0.6, quick 0.3).
+
+    Shock radius: where the radially binned density (bins one lattice spacing wide, r <
+    extent - t_end where the solution is valid) drops below the midpoint between the exact
+    post-shock density and the exact pre-shock density just outside R_exact = u_s t
+    (`threshold_radius`), against R_exact (t/3 for gamma = 5/3). Mean post-shock density of the
+    particles with r < 0.7 R_exact against ((gamma+1)/(gamma-1))^2 (16). L1 density over r < extent - t_end.
+    """
+    problem = "noh_2d"
+    settings = _settings(problem, quick)
+    resolutions = tuple(resolutions or settings["resolutions"])
+    t_stop_default = settings["t_end"] if t_end is None else t_end
+    config = _config_path(problem, configs_dir)
+    columns = [["shock_radius", "R shock", ".4f"], ["shock_radius_exact", "R exact", ".4f"],
+               ["shock_radius_rel_error", "R rel err", "+.3f"],
+               ["post_shock_density", "mean rho (r<0.7R)", ".3f"], ["post_shock_rel_error", "rel err vs 16", "+.3f"],
+               ["l1_density", "L1 rho (r<extent-t)", ".3e"], ["order_l1_density", "order", ".2f"],
+               ["finite", "finite", ""]]
+    result = None
+    best = None
+    for n in resolutions:
+        overrides = [f"scene.resolution={n}", f"time.t_end={t_stop_default}"]
+        _log(log, f"  {problem}: resolution {n}")
+        sim, record = _run(config, overrides, device, [t_stop_default])
+        s = sim.scene.config.scene
+        d = s.dimension
+        gamma = sim.options.gamma
+        big_r = noh_shock_speed(gamma) * t_stop_default
+        rho_post = float(noh_solution(np.array([big_r * (1 - 1e-9)]), t_stop_default, d, gamma)[0][0])
+        rho_pre = float(noh_solution(np.array([big_r * (1 + 1e-9)]), t_stop_default, d, gamma)[0][0])
+        threshold = 0.5 * (rho_post + rho_pre)
+        r_valid = s.extent - t_stop_default
+        if result is None:
+            result = _base_result(
+                problem, "noh", config, device, t_stop_default, "particles per unit length (lattice)",
+                {"l1": "density, over the particles with r < extent - t_end (where the exact solution holds)",
+                 "shock_radius": "outermost radius where the radially binned density (bins one lattice spacing "
+                                 "wide) falls below (rho_post + rho_pre(R_exact+)) / 2",
+                 "post_shock_density": "mean density of the particles with r < 0.7 R_exact"},
+                columns)
+        record.update(resolution=n, shock_radius_exact=big_r, threshold=threshold, post_shock_exact=rho_post)
+        if record["finite"]:
+            r = radial_distance(sim.get("position"), np.zeros(d))
+            rho = sim.get("density")
+            spacing = 1.0 / s.resolution
+            centres, prof, _ = radial_profile(r, rho, r_valid, max(4, int(round(r_valid / spacing))))
+            radius = threshold_radius(centres, prof, threshold)
+            post = r < 0.7 * big_r
+            mean_post = float(np.mean(rho[post])) if post.any() else math.nan
+            valid = r < r_valid
+            rho_e = noh_solution(r[valid], t_stop_default, d, gamma)[0]
+            record.update(
+                shock_radius=radius,
+                shock_radius_rel_error=radius / big_r - 1.0,
+                post_shock_density=mean_post,
+                post_shock_rel_error=mean_post / rho_post - 1.0,
+                l1_density=l1_error(rho[valid], rho_e),
+            )
+            best = (sim, r[valid], rho[valid], centres, prof, big_r, t_stop_default, d, gamma, r_valid)
+        _nan_metrics(record, ("shock_radius", "shock_radius_rel_error", "post_shock_density", "post_shock_rel_error",
+                              "l1_density"))
+        result["runs"].append(record)
+    _add_orders(result["runs"], ("l1_density",))
+    if best is not None:
+        sim, r, rho, centres, prof, big_r, t_stop, d, gamma, r_valid = best
+        re = np.linspace(1e-6, r_valid, 1001)
+        result["plot"] = {"resolution": sim.scene.config.scene.resolution, "time": t_stop, "r": r, "density": rho,
+                          "r_bins": centres, "density_bins": prof, "r_exact": re,
+                          "density_exact": noh_solution(re, t_stop, d, gamma)[0], "shock_radius_exact": big_r}
+    return result
+
+
+# ---------------------------------------------------------------------------------------- gresho
+def validate_gresho(resolutions=None, device=None, quick: bool = False, configs_dir=None, t_end: float | None = None,
+                    log=None) -> dict:
+    """Gresho-Chan vortex (config gresho): L1 of v_phi against the initial (steady) profile at t_end
+    (default 1.0, quick 0.2), over the particles within r < 0.5 of the centre (0.5, 0.5)."""
+    problem = "gresho"
+    settings = _settings(problem, quick)
+    resolutions = tuple(resolutions or settings["resolutions"])
+    t_stop = settings["t_end"] if t_end is None else t_end
+    config = _config_path(problem, configs_dir)
+    centre = (0.5, 0.5)
+    columns = [["l1_vphi", "L1 v_phi (r<0.5)", ".3e"], ["order_l1_vphi", "order", ".2f"],
+               ["max_abs_error_vphi", "max abs err v_phi", ".3f"], ["finite", "finite", ""]]
+    result = _base_result(problem, "gresho", config, device, t_stop, "particles per unit length (lattice)",
+                          {"l1": "v_phi about (0.5, 0.5), over the particles with r < 0.5, against the initial "
+                                 "profile (the vortex is steady)"}, columns)
+    best = None
+    for n in resolutions:
+        overrides = [f"scene.resolution={n}", f"time.t_end={t_stop}"]
+        _log(log, f"  {problem}: resolution {n}")
+        sim, record = _run(config, overrides, device, [t_stop])
+        record["resolution"] = n
+        if record["finite"]:
+            r, vphi = azimuthal_velocity(sim.get("position"), sim.get("velocity"), centre)
+            inside = r < 0.5
+            exact = np.asarray(gresho_azimuthal_velocity(r))
+            record.update(l1_vphi=l1_error(vphi, exact, inside),
+                          max_abs_error_vphi=float(np.max(np.abs(vphi - exact)[inside])))
+            centres, prof, _ = radial_profile(r, vphi, 0.5, max(4, n // 2))
+            best = (n, r[inside], vphi[inside], centres, prof)
+        _nan_metrics(record, ("l1_vphi", "max_abs_error_vphi"))
+        result["runs"].append(record)
+    _add_orders(result["runs"], ("l1_vphi",))
+    if best is not None:
+        n, r, vphi, centres, prof = best
+        re = np.linspace(0.0, 0.5, 1001)
+        result["plot"] = {"resolution": n, "time": t_stop, "r": r, "vphi": vphi, "r_bins": centres,
+                          "vphi_bins": prof, "r_exact": re, "vphi_exact": np.asarray(gresho_azimuthal_velocity(re))}
+    return result
+
+
+# ---------------------------------------------------------------------------------------- kelvin-helmholtz
+def validate_kelvin_helmholtz(resolutions=None, device=None, quick: bool = False, configs_dir=None,
+                              t_end: float | None = None, interval: float = 0.05, fit_window=None, log=None) -> dict:
+    """Kelvin-Helmholtz (config kelvin_helmholtz): the McNally et al. (2012) mode amplitude
+    (kh_mode_amplitude with volumes = mass / density) every `interval` from 0 to t_end (default 2.0,
+    quick 0.5), and its growth rate (fit_growth_rate: slope of ln M) over fit_window (default
+    0.25 <= t <= 0.8; quick: the whole run)."""
+    problem = "kelvin_helmholtz"
+    settings = _settings(problem, quick)
+    resolutions = tuple(resolutions or settings["resolutions"])
+    t_stop = settings["t_end"] if t_end is None else t_end
+    window = fit_window if fit_window is not None else settings["fit_window"]
+    if window is None:
+        window = (0.0, t_stop)
+    window = (float(window[0]), float(min(window[1], t_stop)))
+    config = _config_path(problem, configs_dir)
+    count = int(round(t_stop / interval))
+    checkpoints = [round(k * interval, 12) for k in range(count + 1)]
+    if checkpoints[-1] < t_stop:
+        checkpoints.append(t_stop)
+    columns = [["amplitude_start", "M(0)", ".3e"], ["amplitude_end", "M(t_end)", ".3e"],
+               ["growth_rate", f"growth rate ({window[0]:g}<=t<={window[1]:g})", ".3f"],
+               ["finite", "finite", ""]]
+    result = _base_result(problem, "kelvin_helmholtz", config, device, t_stop,
+                          "particles per unit length in the outer gas",
+                          {"amplitude": "McNally, Lyra & Passy (2012) mode amplitude M of v_y (wavenumber from the "
+                                        "config), particle volumes m/rho",
+                           "growth_rate": f"least-squares slope of ln M over {window[0]:g} <= t <= {window[1]:g}"},
+                          columns)
+    result["fit_window"] = list(window)
+    series = {}
+    for n in resolutions:
+        overrides = [f"scene.resolution={n}", f"time.t_end={t_stop}"]
+        _log(log, f"  {problem}: resolution {n}")
+        times, amplitudes = [], []
+
+        def sample(sim):
+            pos = sim.get("position")
+            vol = sim.get("mass") / sim.get("density")
+            times.append(float(sim.time))
+            amplitudes.append(kh_mode_amplitude(pos, sim.get("velocity")[:, 1], vol,
+                                                wavenumber=sim.scene.config.scene.wavenumber))
+
+        sim, record = _run(config, overrides, device, checkpoints, on_checkpoint=sample)
+        record.update(resolution=n, times=times, amplitudes=amplitudes,
+                      amplitude_start=amplitudes[0] if amplitudes else math.nan,
+                      amplitude_end=amplitudes[-1] if record["finite"] and amplitudes else math.nan)
+        try:
+            record["growth_rate"] = fit_growth_rate(times, amplitudes, *window) if record["finite"] else math.nan
+        except ValueError as exc:
+            record["growth_rate"] = math.nan
+            record["growth_rate_failure"] = str(exc)
+        series[n] = (np.array(times), np.array(amplitudes))
+        result["runs"].append(record)
+    result["plot"] = {"series": series, "fit_window": window}
+    return result
+
+
+PROBLEMS = {name: partial(validate_riemann, name) for name in RIEMANN_PROBLEMS}
+PROBLEMS.update({
+    "sedov_2d": partial(validate_sedov, 2),
+    "sedov_3d": partial(validate_sedov, 3),
+    "noh_2d": validate_noh,
+    "gresho": validate_gresho,
+    "kelvin_helmholtz": validate_kelvin_helmholtz,
+})
+"""name -> function(resolutions=None, device=None, quick=False, configs_dir=None, t_end=None, log=None)."""
+
+
+def run_problem(name: str, device=None, quick: bool = False, resolutions=None, configs_dir=None, log=None) -> dict:
+    """Run one validation problem by name (see PROBLEMS)."""
+    if name not in PROBLEMS:
+        raise KeyError(f"unknown validation problem {name!r}: choose from {', '.join(PROBLEMS)}")
+    return PROBLEMS[name](resolutions=resolutions, device=device, quick=quick, configs_dir=configs_dir, log=log)
