@@ -281,13 +281,13 @@ def _field(stdout: str, name: str) -> str:
 
 def test_check_prints_resolved_config_and_plan(capsys, tmp_path, monkeypatch, metadata):
     monkeypatch.chdir(tmp_path)
-    rc = main(["check", SOD, *SMALL])
+    rc = main(["check", SOD, *SOD_ARGS])
     captured = capsys.readouterr()
     assert rc == 0, captured.err
     # The "# ..." lines are TOML comments: the whole output is the resolved config.
     resolved = tomllib.loads(captured.out)
     assert resolved["scene"]["resolution"] == 100
-    assert resolved["time"]["t_end"] == 0.2
+    assert resolved["time"]["t_end"] == 0.02
     assert resolved["physics"]["viscosity"]["model"] == "monaghan_gingold"
     assert int(_field(captured.out, "particles")) == metadata["particle_count"]
     assert _field(captured.out, "integrator") == "rk2"

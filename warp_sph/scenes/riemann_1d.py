@@ -4,7 +4,7 @@ Particles have equal masses m = rho_L / resolution, so the right state's spacing
 Boundaries: open. Live particles fill `domain` extended on each side by (|u| + c) t_end of that
 side's state, the farthest a signal from the ends can travel by t_end, so that what the ends do never
 reaches the domain (this matters for streaming states such as Toro's test 5, where the gas upstream
-of the domain flows into it). Beyond that sit frozen buffer particles, 4 interaction radii of the
+of the domain flows into it); the extension is capped at two domain lengths per side. Beyond that sit frozen buffer particles, 4 interaction radii of the
 largest h wide, that keep their state and move with their initial velocity: particles inside
 always see a full neighbourhood.
 Vacuum states (density 0) cannot be represented by particles and are rejected.
@@ -62,7 +62,10 @@ def build(config):
     buffer = BUFFER_RADII * kernel.support * h_guess
     reach_left = (abs(s.left.velocity) + np.sqrt(gamma * s.left.pressure / s.left.density)) * config.time.t_end
     reach_right = (abs(s.right.velocity) + np.sqrt(gamma * s.right.pressure / s.right.density)) * config.time.t_end
-    live_lower, live_upper = x_min - reach_left, x_max + reach_right
+    # Bounded, so that an extreme state cannot ask for an unbounded tube; beyond 2 domain lengths
+    # the ends may then influence the domain before t_end (the summary reports the live range).
+    length = x_max - x_min
+    live_lower, live_upper = x_min - min(reach_left, 2 * length), x_max + min(reach_right, 2 * length)
     count_left = int(np.floor((s.x0 - live_lower + buffer) / spacing_left))
     count_right = int(np.floor((live_upper - s.x0 + buffer) / spacing_right))
     x_left = s.x0 - (np.arange(count_left)[::-1] + 0.5) * spacing_left
