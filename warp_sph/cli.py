@@ -4,6 +4,9 @@
                         [--set KEY=VALUE]... [--max-steps N] [--no-output] [--overwrite]
     warp-sph check CONFIG [--set KEY=VALUE]...     validate, print the resolved config and what it compiles
     warp-sph scenes                                 list the scene types
+    warp-sph plot RUN_DIR [--field F] [--snapshots all|last|few|I,J] [--movie] [--out DIR]
+                                                    PNGs (and a GIF) of a run directory (needs matplotlib)
+    warp-sph docs [--out FILE] [--check]            regenerate docs/config_reference.md from the schema
 
 Exit codes: 0 success, 2 bad config or arguments, 3 the state became non-finite (the run stopped).
 """
@@ -34,12 +37,29 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--max-steps", type=int, help="stop after this many steps (a final snapshot is written)")
     run.add_argument("--no-output", action="store_true", help="write nothing (timing runs)")
     run.add_argument("--overwrite", action="store_true", help="replace warp_sph files in an existing run directory")
-    run.add_argument("--quiet", action="store_true", help="print only the summary")
+    run.add_argument("--quiet", action="store_true", help="print only the summary (no progress bar or snapshot lines)")
+    run.add_argument("--resume", metavar="RUN_DIR",
+                     help="continue RUN_DIR from its last checkpoint; CONFIG must resolve to the run's config "
+                          "(RUN_DIR/config.toml continues it as started; time.t_end may grow)")
 
     check = sub.add_parser("check", help="validate a config and show what it will compile and allocate")
     config_arguments(check)
 
     sub.add_parser("scenes", help="list the scene types")
+
+    plot = sub.add_parser("plot", help="draw a run directory's snapshots and totals as PNGs (needs matplotlib)")
+    plot.add_argument("run_dir", metavar="RUN_DIR", help="a run directory written by `warp-sph run`")
+    plot.add_argument("--field", default="density",
+                      help="point array to colour 2D/3D maps by (velocity: magnitude; velocity_x: a component); "
+                           "in 1D, added to the density/velocity/pressure/internal_energy profiles")
+    plot.add_argument("--snapshots", default="all", help="all (default), last, few, or indices such as 0,5,-1")
+    plot.add_argument("--movie", action="store_true", help="also write an animated GIF of the snapshots")
+    plot.add_argument("--fps", type=float, default=4.0, help="movie frames per second (default 4)")
+    plot.add_argument("--out", help="directory for the pictures (default RUN_DIR/plots)")
+
+    docs = sub.add_parser("docs", help="regenerate docs/config_reference.md from the config schema")
+    docs.add_argument("--out", default="docs/config_reference.md", help="file to write; - prints it")
+    docs.add_argument("--check", action="store_true", help="write nothing; exit 1 if the file is not up to date")
     return parser
 
 
@@ -51,6 +71,10 @@ def main(argv: list[str] | None = None) -> int:
         for name, scene in SCENES.items():
             print(f"{name:20s} {scene.description}")
         return 0
+    if args.command == "plot":
+        return _plot(args)
+    if args.command == "docs":
+        return _docs(args)
 
     from .config import load_config
     from .runner import SetupError
@@ -75,6 +99,46 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_BAD_CONFIG
 
 
+def _plot(args) -> int:
+    from .plot import MissingDependencyError, PlotError, plot_run
+
+    try:
+        summary = plot_run(args.run_dir, field=args.field, snapshots=args.snapshots, movie=args.movie,
+                           out=args.out, fps=args.fps)
+    except (PlotError, MissingDependencyError) as err:
+        print(f"warp-sph: error: {err}", file=sys.stderr)
+        return EXIT_BAD_CONFIG
+    if summary["config_error"]:
+        print(f"warp-sph: note: no exact solution drawn, config.toml unusable: {summary['config_error']}",
+              file=sys.stderr)
+    print(f"wrote {len(summary['files'])} files to {summary['out_directory']}"
+          + (f" (movie {summary['movie']})" if summary["movie"] else ""))
+    return 0
+
+
+def _docs(args) -> int:
+    from pathlib import Path
+
+    from .config_reference import generate
+
+    text = generate()
+    if args.out == "-":
+        sys.stdout.write(text)
+        return 0
+    path = Path(args.out)
+    if args.check:
+        current = path.read_text(encoding="utf-8") if path.is_file() else None
+        if current != text:
+            print(f"{path} is out of date with the config schema: run `warp-sph docs`", file=sys.stderr)
+            return 1
+        print(f"{path} is up to date")
+        return 0
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(text, encoding="utf-8")
+    print(f"wrote {path}")
+    return 0
+
+
 def _run(config, args) -> int:
     from .runner import run_config
     from .simulation import NonFiniteStateError
@@ -87,17 +151,15 @@ def _run(config, args) -> int:
             overwrite=args.overwrite,
             max_steps=args.max_steps,
             log=None if args.quiet else sys.stdout,
+            resume=args.resume,
         )
     except NonFiniteStateError as err:
         print(f"warp-sph: run stopped: {err}", file=sys.stderr)
         return EXIT_NON_FINITE
-    state = "finished" if summary.completed else "stopped at --max-steps"
-    print(
-        f"{state}: t = {summary.time:.6g} after {summary.steps} steps, {summary.particle_count} particles on "
-        f"{summary.device}, {summary.wall_seconds:.2f} s wall ({summary.particle_steps_per_second:.3g} particle-steps/s)"
-    )
-    if summary.output_directory is not None:
-        print(f"output: {summary.output_directory}/sim.pvd ({summary.snapshots} snapshots)")
+    from .progress import format_summary
+
+    for line in format_summary(summary):
+        print(line)
     return 0
 
 

@@ -170,6 +170,19 @@ class OutputConfig:
     directory: str = field(
         default="", metadata=option("run directory (default: runs/<config name>); --out overrides it")
     )
+    checkpoint_interval: float | None = field(
+        default=None,
+        metadata=option(
+            "simulated time between restart checkpoints in <run>/checkpoints (default: at every snapshot; "
+            "0: none by simulated time); taken between batches, never shortening a step",
+            unit="time", check=at_least(0.0),
+        ),
+    )
+    checkpoint_wall_seconds: float | None = field(
+        default=None,
+        metadata=option("also checkpoint when this much wall-clock time passed since the last one", unit="s",
+                        check=positive),
+    )
 
 
 @dataclass(frozen=True)

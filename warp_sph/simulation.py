@@ -336,8 +336,12 @@ class Simulation:
         self.check_finite()
         self._check_time_step(steps_before)
 
-    def advance_to(self, t_stop: float, max_steps: int | None = None) -> bool:
-        """Step until time t_stop exactly (the last step is shortened). False if max_steps stopped it first."""
+    def advance_to(self, t_stop: float, max_steps: int | None = None,
+                   on_batch: Callable[[Simulation], None] | None = None) -> bool:
+        """Step until time t_stop exactly (the last step is shortened). False if max_steps stopped it first.
+
+        on_batch(sim) runs after each batch that ends before t_stop and max_steps (progress, checkpoints).
+        """
         batch = self.options.check_interval
         with wp.ScopedDevice(self.device):
             self.integrator.set_stop(t_stop)
@@ -358,6 +362,8 @@ class Simulation:
                     self.integrator.derived_fields_current = False
                 if self._steps == steps_before and self._time < t_stop:
                     raise RuntimeError(f"time step collapsed to {self._dt:g} at t = {self._time:g}")
+                if on_batch is not None and self._time < t_stop and (max_steps is None or self._steps < max_steps):
+                    on_batch(self)
         return True
 
     def _check_time_step(self, steps_before: int | None = None):
@@ -446,10 +452,12 @@ class Simulation:
         output_interval: float | None = None,
         on_snapshot: Callable[[Simulation], None] | None = None,
         max_steps: int | None = None,
+        on_batch: Callable[[Simulation], None] | None = None,
     ) -> bool:
         """Advance to t_end, calling on_snapshot at t = 0 (if not yet past it), every output_interval and at the end.
 
-        Returns False if max_steps stopped the run early (a final snapshot is still taken).
+        Returns False if max_steps stopped the run early (a final snapshot is still taken). on_batch(sim) runs
+        between batches that are not followed by a snapshot (the clock was just read: no extra sync).
         """
         if not t_end > self._time:
             raise ValueError(f"t_end = {t_end}: must be after the current time {self._time}")
@@ -473,8 +481,76 @@ class Simulation:
         if self._steps == 0:
             snapshot()
         for t_stop in times:
-            finished = self.advance_to(t_stop, max_steps=max_steps)
+            finished = self.advance_to(t_stop, max_steps=max_steps, on_batch=on_batch)
             snapshot()
             if not finished:
                 return False
         return True
+
+    # --- checkpoints (warp_sph.checkpoint writes them to disk) -----------------------------------
+    def state_dict(self) -> dict:
+        """Everything the continuation depends on, copied to host numpy; nothing is recomputed.
+
+        "arrays": every allocated state array in memory order ("state/<field>"), the device clock,
+        step counter, dt candidate and adaptive-h status; "scalars": the host clock, the integrator's
+        launched steps (sort cadence) and derived-fields flag, the neighbour-grid h cap and the layout.
+        """
+        arrays = {f"state/{name}": getattr(self.state, name).numpy().copy() for name in self.layout.field_names}
+        arrays["integrator/clock"] = self.integrator.clock.numpy().copy()
+        arrays["integrator/steps"] = self.integrator.steps.numpy().copy()
+        arrays["integrator/dt_candidate"] = self.integrator.dt_candidate.numpy().copy()
+        arrays["solver/h_status"] = self.solver.h_status.numpy().copy()
+        scalars = {
+            "time": self._time, "dt": self._dt, "steps": self._steps,
+            "launched_steps": int(self.integrator._launched_steps),
+            "derived_fields_current": bool(self.integrator.derived_fields_current),
+            "h_cap": float(self.solver.h_cap), "h_cap_hits": int(self.solver.h_cap_hits),
+            "h_unconverged": int(self.solver.h_unconverged),
+            "scheme": self.integrator.scheme, "fields": list(self.layout.field_names),
+            "particle_count": self.state.particle_count, "dimension": self.dimension,
+            "precision": self.options.precision,
+            "domain": [list(map(float, self.domain.lower)), list(map(float, self.domain.upper)),
+                       list(map(bool, self.domain.periodic))],
+        }
+        return {"arrays": arrays, "scalars": scalars}
+
+    def load_state_dict(self, data: dict):
+        """Put back a `state_dict()` (of a Simulation built from the same config); ValueError if it cannot fit."""
+        from .precision import numpy_dtype
+        from .state import FIELDS
+
+        arrays, scalars = data["arrays"], data["scalars"]
+        for key, expected in (("particle_count", self.state.particle_count), ("dimension", self.dimension),
+                              ("precision", self.options.precision), ("scheme", self.integrator.scheme),
+                              ("fields", list(self.layout.field_names)),
+                              ("domain", [list(map(float, self.domain.lower)), list(map(float, self.domain.upper)),
+                                          list(map(bool, self.domain.periodic))])):
+            if scalars.get(key) != expected:
+                raise ValueError(f"checkpoint {key} = {scalars.get(key)!r} does not match this simulation's "
+                                 f"{expected!r}")
+        n, d = self.state.particle_count, self.dimension
+        for name in self.layout.field_names:
+            kind = FIELDS[name][0]
+            values = np.asarray(arrays[f"state/{name}"])
+            dtype = np.dtype(np.int32 if kind == "int" else numpy_dtype(self.options.precision))
+            shape = (n, d) if kind == "vector" else (n,)
+            if values.dtype != dtype or values.shape != shape:
+                raise ValueError(f"checkpoint field {name}: {values.dtype} {values.shape}, expected {dtype} {shape}")
+        with wp.ScopedDevice(self.device):
+            for name in self.layout.field_names:
+                target = getattr(self.state, name)
+                target.assign(wp.array(arrays[f"state/{name}"], dtype=target.dtype, device="cpu"))
+            for key, target in (("integrator/clock", self.integrator.clock),
+                                ("integrator/steps", self.integrator.steps),
+                                ("integrator/dt_candidate", self.integrator.dt_candidate),
+                                ("solver/h_status", self.solver.h_status)):
+                target.assign(wp.array(np.asarray(arrays[key], dtype=target.numpy().dtype), dtype=target.dtype,
+                                       device="cpu"))
+            self.integrator._launched_steps = int(scalars["launched_steps"])
+            self.integrator.derived_fields_current = bool(scalars["derived_fields_current"])
+            if float(scalars["h_cap"]) != self.solver.h_cap:
+                self.solver._resize_grid(float(scalars["h_cap"]))
+            self.solver.h_cap_hits = int(scalars["h_cap_hits"])
+            self.solver.h_unconverged = int(scalars["h_unconverged"])
+        self._time, self._dt, self._steps = float(scalars["time"]), float(scalars["dt"]), int(scalars["steps"])
+        self.check_finite()

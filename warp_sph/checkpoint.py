@@ -1,0 +1,359 @@
+"""Restart checkpoints: the full simulation state between two batches, and resuming a run directory.
+
+Format: ``<run>/checkpoints/checkpoint_NNNNN.npz``, numbered 0, 1, 2, ... in the order written; the
+last :data:`KEEP` are kept. Each is an uncompressed numpy ``.npz`` (no pickles; numpy alone reads
+it), written atomically (temporary file, fsync, ``os.replace``), so a killed run leaves only whole
+checkpoints. Members:
+
+    state/<field>            every allocated ParticleState array, in memory order (the order the
+                             kernels see; ``state/particle_id`` maps it to particle ids)
+    integrator/clock         float64 [time, dt, stop time, lands, last dt] (integrators.TIME, ...)
+    integrator/steps         int64 [steps taken]
+    integrator/dt_candidate  float64 [CFL reduction scratch]
+    solver/h_status          int32 adaptive-h counters not yet read
+    meta                     JSON text: format version; ``simulation`` (Simulation.state_dict scalars:
+                             host clock, launched steps (sort cadence), derived-fields flag, the
+                             neighbour grid's h cap, the layout); ``run`` (snapshot counter, next
+                             output index, output interval, initial totals, momentum scale, the
+                             resolved config as TOML text, versions, wall time)
+
+When: between batches only (the host already holds the clock there; checkpoints never add stop
+times, so they never change the trajectory): after a snapshot by default (`output.checkpoint_interval`
+unset), or at the first batch boundary or snapshot at or past each multiple of
+`output.checkpoint_interval`, and/or when `output.checkpoint_wall_seconds` passed since the last one;
+and at the end of a run. Never at step 0 (nothing to save).
+
+Resume (``warp-sph run CONFIG --resume RUN_DIR``): the newest checkpoint that loads (an unreadable
+one is skipped with a warning) is restored into a Simulation built from CONFIG. CONFIG, after
+``--set``/``--device``/``--precision``, must resolve to the checkpoint's config except for the keys
+in :data:`RESUME_MAY_CHANGE` (a longer ``time.t_end`` continues a finished run); pass
+``RUN_DIR/config.toml`` to continue exactly as started. Then ``sim.pvd`` and ``totals.csv`` are cut
+to times <= the checkpoint time, snapshot files past the checkpoint's snapshot counter, newer
+checkpoints and temporaries are removed, ``config.toml`` is rewritten and ``metadata.json`` gains a
+``resumes`` entry. On the same device the continuation is bitwise identical to an uninterrupted run
+(tests/test_restart.py). A run directory without a checkpoint starts again from t = 0.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import datetime as _dt
+import io
+import json
+import math
+import os
+import re
+import sys
+import time as wallclock
+import tomllib
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import tomli_w
+
+from .io.pvd import PvdCollection
+from .io.run_directory import PVD_NAME, SNAPSHOT_DIR, TOTALS_NAME, RunDirectory
+from .io.vtk import TMP_MARKER, atomic_output
+from .schema import ConfigError
+
+__all__ = [
+    "CHECKPOINT_DIR", "KEEP", "RESUME_MAY_CHANGE", "Checkpoint", "CheckpointWriter", "config_differences",
+    "latest_checkpoint", "list_checkpoints", "load_checkpoint", "reopen_run_directory", "save_checkpoint",
+    "truncate_totals",
+]
+
+CHECKPOINT_DIR = "checkpoints"
+KEEP = 2
+FORMAT_VERSION = 1
+_NAME = re.compile(r"checkpoint_(\d{5,})\.npz")
+
+RESUME_MAY_CHANGE = (
+    "time.t_end",
+    "output.directory",
+    "output.checkpoint_interval",
+    "output.checkpoint_wall_seconds",
+    "run.device",
+)
+"""Config keys a resumed run may change; every other key must equal the checkpoint's."""
+
+
+@dataclass
+class Checkpoint:
+    path: Path
+    index: int
+    state: dict
+    """Simulation.state_dict() form: {"arrays": {...}, "scalars": {...}}."""
+    run: dict
+    """What the runner stored: snapshots, next_output_index, output_interval, config, initial_totals, ..."""
+
+    @property
+    def time(self) -> float:
+        return float(self.state["scalars"]["time"])
+
+    @property
+    def step(self) -> int:
+        return int(self.state["scalars"]["steps"])
+
+
+def checkpoint_path(run_dir: str | os.PathLike, index: int) -> Path:
+    return Path(run_dir) / CHECKPOINT_DIR / f"checkpoint_{index:05d}.npz"
+
+
+def list_checkpoints(run_dir: str | os.PathLike) -> list[tuple[int, Path]]:
+    """(index, path) of the checkpoints in a run directory, oldest first."""
+    folder = Path(run_dir) / CHECKPOINT_DIR
+    found = []
+    if folder.is_dir():
+        for p in folder.iterdir():
+            m = _NAME.fullmatch(p.name)
+            if m and p.is_file():
+                found.append((int(m.group(1)), p))
+    return sorted(found)
+
+
+def save_checkpoint(path: str | os.PathLike, sim, run: dict | None = None) -> Path:
+    """Write `sim`'s full state (and the runner's `run` info) to `path` atomically."""
+    path = Path(path)
+    data = sim.state_dict()
+    meta = {"format": FORMAT_VERSION, "simulation": data["scalars"], "run": dict(run or {})}
+    members = dict(data["arrays"])
+    members["meta"] = np.array(json.dumps(meta, allow_nan=True))
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_output(path) as tmp:
+        with open(tmp, "wb") as f:
+            np.savez(f, **members)
+    return path
+
+
+def load_checkpoint(path: str | os.PathLike) -> Checkpoint:
+    """Read a checkpoint; ValueError if it is not one (or not this format)."""
+    path = Path(path)
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            members = {name: z[name] for name in z.files}
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as err:
+        raise ValueError(f"{str(path)!r} is not a readable checkpoint: {err}") from err
+    if "meta" not in members:
+        raise ValueError(f"{str(path)!r} is not a warp_sph checkpoint (no meta member)")
+    meta = json.loads(members.pop("meta").item())
+    if meta.get("format") != FORMAT_VERSION:
+        raise ValueError(f"{str(path)!r}: checkpoint format {meta.get('format')!r}, "
+                         f"this warp_sph reads {FORMAT_VERSION}")
+    m = _NAME.fullmatch(path.name)
+    index = int(m.group(1)) if m else int(meta["run"].get("index", -1))
+    return Checkpoint(path=path, index=index, state={"arrays": members, "scalars": meta["simulation"]},
+                      run=meta["run"])
+
+
+def latest_checkpoint(run_dir: str | os.PathLike, warn=None) -> Checkpoint | None:
+    """The newest checkpoint that loads (unreadable ones are skipped, warning on `warn`, default stderr), or None."""
+    for _, path in reversed(list_checkpoints(run_dir)):
+        try:
+            return load_checkpoint(path)
+        except (ValueError, KeyError) as err:
+            print(f"warp-sph: warning: skipping checkpoint {path.name}: {err}", file=warn or sys.stderr)
+    return None
+
+
+class CheckpointWriter:
+    """Decides when to checkpoint and writes, numbers and rotates the files of one run directory.
+
+    interval: simulated time between checkpoints; None: after every snapshot; 0: none by time.
+    wall_seconds: also when this much wall-clock time passed since the last one (None: never).
+    """
+
+    def __init__(self, run_dir: str | os.PathLike, interval: float | None, wall_seconds: float | None,
+                 start_time: float, next_index: int = 0, keep: int = KEEP, clock=wallclock.perf_counter):
+        self.run_dir = Path(run_dir)
+        self.interval = interval
+        self.wall_seconds = wall_seconds
+        self.keep = keep
+        self.next_index = next_index
+        self.last_time = start_time
+        self._clock = clock
+        self.last_wall = clock()
+        self.written: list[Path] = []
+
+    @property
+    def enabled(self) -> bool:
+        return self.interval != 0 or self.wall_seconds is not None
+
+    def due(self, time: float, at_snapshot: bool) -> bool:
+        if self.wall_seconds is not None and self._clock() - self.last_wall >= self.wall_seconds:
+            return True
+        if self.interval is None:
+            return at_snapshot
+        if self.interval == 0:
+            return False
+        next_due = (math.floor(self.last_time / self.interval + 1e-9) + 1) * self.interval
+        return time >= next_due * (1.0 - 1e-12)
+
+    def save(self, sim, run: dict) -> Path:
+        index = self.next_index
+        path = save_checkpoint(checkpoint_path(self.run_dir, index), sim, {**run, "index": index})
+        self.next_index = index + 1
+        self.last_time = sim.time
+        self.last_wall = self._clock()
+        self.written.append(path)
+        # Only after the new one is in place: there is always a whole checkpoint on disk.
+        for _, old in list_checkpoints(self.run_dir)[: -self.keep]:
+            with contextlib.suppress(FileNotFoundError):
+                old.unlink()
+        return path
+
+    def current(self) -> list[Path]:
+        return [p for _, p in list_checkpoints(self.run_dir)]
+
+
+def remove_checkpoints(run_dir: str | os.PathLike, after_index: int = -1) -> None:
+    """Remove checkpoints numbered above `after_index` (all by default) and checkpoint temporaries."""
+    folder = Path(run_dir) / CHECKPOINT_DIR
+    for index, path in list_checkpoints(run_dir):
+        if index > after_index:
+            path.unlink()
+    if folder.is_dir():
+        for p in folder.glob(f".*{TMP_MARKER}*"):
+            with contextlib.suppress(FileNotFoundError):
+                p.unlink()
+        if after_index < 0 and not any(folder.iterdir()):
+            folder.rmdir()
+
+
+# --- resume -----------------------------------------------------------------------------------------
+
+
+def _flatten(data: dict, prefix: str = "") -> dict:
+    out = {}
+    for key, value in data.items():
+        dotted = f"{prefix}.{key}" if prefix else key
+        if isinstance(value, dict):
+            out.update(_flatten(value, dotted))
+        else:
+            out[dotted] = value
+    return out
+
+
+def config_differences(saved_text: str, config) -> list[tuple[str, object, object]]:
+    """(dotted key, checkpoint value, config value) for every key that differs, except RESUME_MAY_CHANGE."""
+    saved = _flatten(tomllib.loads(saved_text))
+    now = _flatten(tomllib.loads(tomli_w.dumps(config.to_dict())))
+    missing = object()
+    diffs = []
+    for key in sorted(set(saved) | set(now)):
+        a, b = saved.get(key, missing), now.get(key, missing)
+        if a != b and key not in RESUME_MAY_CHANGE:
+            diffs.append((key, None if a is missing else a, None if b is missing else b))
+    return diffs
+
+
+def check_resumable(checkpoint: Checkpoint, config) -> None:
+    """ConfigError unless `config` may continue `checkpoint` (see the module docstring)."""
+    diffs = config_differences(checkpoint.run["config"], config)
+    interval = checkpoint.run.get("output_interval")
+    if interval is not None and not diffs and config.output_interval != interval:
+        diffs.append(("output.interval (resolved: t_end / 10 when unset)", interval, config.output_interval))
+    if diffs:
+        shown = "; ".join(f"{k}: checkpoint {a!r}, now {b!r}" for k, a, b in diffs[:6])
+        more = f" (and {len(diffs) - 6} more)" if len(diffs) > 6 else ""
+        raise ConfigError(
+            "--resume", str(checkpoint.path), "", message=(
+                f"--resume: the config does not match checkpoint {checkpoint.path.name}: {shown}{more}. "
+                f"Only {', '.join(RESUME_MAY_CHANGE)} may change; pass the run directory's config.toml "
+                f"to continue as started"))
+    if not config.time.t_end >= checkpoint.time:
+        raise ConfigError("time.t_end", config.time.t_end,
+                          f"must be >= the checkpoint time {checkpoint.time!r} to resume from {checkpoint.path.name}")
+
+
+def truncate_totals(path: str | os.PathLike, time: float) -> list[str] | None:
+    """Keep the header and the rows of `totals.csv` with time <= `time` (rewritten atomically).
+
+    A torn last row (a run killed mid-append) is dropped. Returns the header, or None without a file.
+    """
+    path = Path(path)
+    if not path.is_file():
+        return None
+    with open(path, newline="", encoding="utf-8") as f:
+        rows = list(csv.reader(f))
+    if not rows or "time" not in rows[0]:
+        return None
+    header = rows[0]
+    column = header.index("time")
+    keep = []
+    for row in rows[1:]:
+        if len(row) != len(header):
+            continue
+        try:
+            t = float(row[column])
+        except ValueError:
+            continue
+        if t <= time:
+            keep.append(row)
+    buf = io.StringIO()
+    writer = csv.writer(buf, lineterminator="\n")
+    writer.writerow(header)
+    writer.writerows(keep)
+    with atomic_output(path) as tmp:
+        tmp.write_text(buf.getvalue(), encoding="utf-8")
+    return header
+
+
+def totals_row_count(path: str | os.PathLike) -> int:
+    with open(path, newline="", encoding="utf-8") as f:
+        return max(0, sum(1 for _ in csv.reader(f)) - 1)
+
+
+class _ReopenedRunDirectory(RunDirectory):
+    """A RunDirectory over existing output (RunDirectory() itself insists on an empty directory).
+
+    Sets the attributes RunDirectory.__init__ sets; keep in step with warp_sph/io/run_directory.py.
+    """
+
+    def __init__(self, path: Path, pvd: PvdCollection, totals_keys: list[str] | None):
+        self._path = Path(path).absolute()
+        self._snapshot_dir = self._path / SNAPSHOT_DIR
+        self._pvd = pvd
+        self._totals_keys = totals_keys
+
+
+def reopen_run_directory(path: str | os.PathLike, checkpoint: Checkpoint) -> RunDirectory:
+    """Cut a run directory's output back to `checkpoint` and return a RunDirectory that appends to it."""
+    path = Path(path).absolute()
+    t = checkpoint.time
+    snapshots = int(checkpoint.run["snapshots"])
+    pvd_path = path / PVD_NAME
+    pvd = PvdCollection.load(pvd_path) if pvd_path.is_file() else PvdCollection(pvd_path)
+    pvd.truncate_after(t)
+    listed = len(pvd.entries())
+    keys = truncate_totals(path / TOTALS_NAME, t)
+    rows = totals_row_count(path / TOTALS_NAME) if keys is not None else 0
+    if listed != snapshots or rows != snapshots:
+        raise ConfigError("--resume", str(path), "", message=(
+            f"--resume: {path} does not match checkpoint {checkpoint.path.name} (t = {t!r}, {snapshots} snapshots): "
+            f"{PVD_NAME} lists {listed} and {TOTALS_NAME} has {rows} rows at or before that time"))
+    snap_dir = path / SNAPSHOT_DIR
+    if snap_dir.is_dir():
+        for p in snap_dir.glob("snapshot_*.vtp"):
+            m = re.fullmatch(r"snapshot_(\d+)\.vtp", p.name)
+            if m and int(m.group(1)) >= snapshots:
+                p.unlink()
+    for folder in (path, snap_dir):
+        if folder.is_dir():
+            for p in folder.glob(f".*{TMP_MARKER}*"):
+                with contextlib.suppress(FileNotFoundError):
+                    p.unlink()
+    remove_checkpoints(path, after_index=checkpoint.index)
+    return _ReopenedRunDirectory(path, pvd, keys)
+
+
+def resume_record(checkpoint: Checkpoint) -> dict:
+    """The metadata.json entry describing one resume."""
+    return {
+        "checkpoint": f"{CHECKPOINT_DIR}/{checkpoint.path.name}",
+        "time": checkpoint.time,
+        "step": checkpoint.step,
+        "resumed": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+    }

@@ -1,0 +1,121 @@
+"""Run progress and the end-of-run summary.
+
+On a terminal a run shows a tqdm bar: simulated time against t_end, step, dt, particle-steps/s and
+the ETA (from the simulated-time rate). Elsewhere (CI, a redirected stdout) it logs one line per
+snapshot instead. `--quiet` shows neither. Everything here reads only what the host already holds
+after a batch (time, dt, steps): progress adds no device synchronisation.
+"""
+
+from __future__ import annotations
+
+import time as wallclock
+from pathlib import Path
+
+MODES = ("auto", "bar", "lines", "off")
+
+
+def choose_mode(stream, requested: str = "auto") -> str:
+    """"bar" on a terminal, "lines" elsewhere, "off" without a stream."""
+    if requested not in MODES:
+        raise ValueError(f"progress = {requested!r}: must be one of {', '.join(MODES)}")
+    if stream is None or requested == "off":
+        return "off"
+    if requested != "auto":
+        return requested
+    isatty = getattr(stream, "isatty", None)
+    try:
+        return "bar" if isatty is not None and isatty() else "lines"
+    except (ValueError, OSError):  # a closed stream
+        return "lines"
+
+
+class RunProgress:
+    """Feed it `batch(sim)` between batches and `snapshot(sim, label)` after each snapshot; `close()` at the end."""
+
+    def __init__(self, stream, mode: str, t_end: float, particle_count: int, start_time: float = 0.0,
+                 start_step: int = 0, clock=wallclock.perf_counter):
+        self.stream = stream
+        self.mode = choose_mode(stream, mode)
+        self.t_end = float(t_end)
+        self.particle_count = int(particle_count)
+        self.start_step = int(start_step)
+        self._clock = clock
+        self._start = clock()
+        self.updates = 0
+        self._bar = None
+        if self.mode == "bar":
+            from tqdm import tqdm
+
+            self._bar = tqdm(
+                total=self.t_end, initial=float(start_time), file=stream, dynamic_ncols=True, leave=True,
+                mininterval=0.2, smoothing=0.1,
+                bar_format="{percentage:3.0f}%|{bar}| t = {n:.4g}/{total:.4g} [{elapsed}<{remaining}{postfix}]",
+            )
+
+    def _rate(self, steps: int) -> float:
+        wall = self._clock() - self._start
+        return (steps - self.start_step) * self.particle_count / wall if wall > 0 else 0.0
+
+    def batch(self, sim) -> None:
+        if self._bar is None:
+            return
+        self.updates += 1
+        self._bar.set_postfix_str(
+            f"step {sim.step_count}, dt {sim.dt:.3g}, {self._rate(sim.step_count):.3g} particle-steps/s", refresh=False
+        )
+        self._bar.update(min(sim.time, self.t_end) - self._bar.n)
+
+    def snapshot(self, sim, label: str) -> None:
+        if self.mode == "lines":
+            print(f"{label}  t = {sim.time:.6g}  step {sim.step_count}  dt = {sim.dt:.3g}", file=self.stream,
+                  flush=True)
+        elif self.mode == "bar":
+            self.batch(sim)
+
+    def close(self) -> None:
+        if self._bar is not None:
+            self._bar.refresh()
+            self._bar.close()
+            self._bar = None
+
+
+def _fmt(value: float) -> str:
+    return "0" if value == 0 else f"{value:.3g}"
+
+
+def format_summary(summary) -> list[str]:
+    """The CLI's end-of-run lines for a runner.RunSummary."""
+    state = "finished" if summary.completed else "stopped at --max-steps"
+    lines = [
+        f"{state}: t = {summary.time:.6g} after {summary.steps} steps, {summary.particle_count} particles on "
+        f"{summary.device}, {summary.wall_seconds:.2f} s wall "
+        f"({summary.particle_steps_per_second:.3g} particle-steps/s)"
+    ]
+    if summary.resumed_from is not None:
+        lines.append(f"resumed from {summary.resumed_from.name} at t = {summary.start_time:.6g}, step "
+                     f"{summary.start_step}: {summary.steps_taken} steps in this run")
+    c = summary.conservation
+    if c:
+        axes = [k.removeprefix("momentum_") for k in c if k.startswith("momentum_")]
+        momentum = ", ".join(_fmt(c[f"momentum_{a}"]) for a in axes)
+        lines.append(
+            f"conservation (t = {summary.time:.6g} vs t = 0): mass {_fmt(c['mass'])} (relative), "
+            f"momentum ({', '.join(axes)}) [{momentum}] (relative to {summary.momentum_reference}), "
+            f"total energy {_fmt(c['total_energy'])} (relative)"
+        )
+    if summary.output_directory is not None:
+        lines.append(f"output: {summary.output_directory}/sim.pvd ({summary.snapshots} snapshots)")
+        lines.append("files: " + _files_text(summary.output_directory, summary.files))
+    return lines
+
+
+def _files_text(root: Path, files: list[Path]) -> str:
+    names = [str(Path(f).relative_to(root)) if Path(f).is_relative_to(root) else str(f) for f in files]
+    snapshots = [n for n in names if n.startswith("snapshots/")]
+    others = [n for n in names if not n.startswith("snapshots/")]
+    parts = [n for n in others if not n.startswith("checkpoints/")]
+    if snapshots:
+        parts.append(snapshots[0] if len(snapshots) == 1 else
+                     f"{snapshots[0]} .. {Path(snapshots[-1]).name} ({len(snapshots)} files)")
+    parts += [n for n in others if n.startswith("checkpoints/")]
+    return ", ".join(parts)
