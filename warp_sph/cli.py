@@ -177,7 +177,7 @@ def _check(config) -> int:
     layout = StateLayout(
         dimension=ic.domain.dimension,
         precision=options.precision,
-        entropy_rate=options.viscosity is not None,
+        entropy_rate=options.viscosity is not None or options.conductivity is not None,
         frozen=ic.frozen is not None and bool(ic.frozen.any()),
         rk2=options.resolved_integrator == "rk2",
     )

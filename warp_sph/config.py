@@ -135,9 +135,20 @@ class ViscosityConfig:
 
 
 @dataclass(frozen=True)
+class ConductivityConfig:
+    alpha: float = field(
+        default=1.0, metadata=option("alpha_u of Price (2008): strength of the thermal-energy diffusion", check=positive)
+    )
+
+
+@dataclass(frozen=True)
 class PhysicsConfig:
     viscosity: ViscosityConfig | None = field(
         default=None, metadata=option("artificial viscosity; the table's presence enables it")
+    )
+    conductivity: ConductivityConfig | None = field(
+        default=None,
+        metadata=option("artificial conductivity at contact discontinuities (Price 2008); presence enables it"),
     )
 
 

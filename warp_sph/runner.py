@@ -305,6 +305,8 @@ def compiled_terms(options, frozen_particles: bool) -> list[str]:
         terms += [f"viscosity:{options.viscosity.model}", "viscous_entropy_rate"]
         if options.viscosity.switch != "none":
             terms.append(f"viscosity_switch:{options.viscosity.switch}")
+    if options.conductivity is not None:
+        terms.append("artificial_conductivity")
     if options.adaptive_h:
         terms += ["adaptive_smoothing_length", "grad_h_terms"]
     if frozen_particles:

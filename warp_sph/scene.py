@@ -41,6 +41,7 @@ def solver_options(config: Config) -> SolverOptions:
         sort_interval=config.run.sort_interval,
         check_interval=config.run.check_interval,
         adaptive_h=config.smoothing.h_mode == "adaptive",
+        conductivity=None if config.physics.conductivity is None else config.physics.conductivity.alpha,
         eta=config.smoothing.eta,
         h_tolerance=config.smoothing.tolerance,
         h_iterations=config.smoothing.max_iterations,

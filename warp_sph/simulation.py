@@ -69,6 +69,8 @@ class SolverOptions:
     """Reorder particles by grid cell every this many steps (0: never)."""
     check_interval: int = 16
     """Steps per batch: the clock is read and the NaN guard runs after each batch."""
+    conductivity: float | None = None
+    """Artificial conductivity coefficient alpha_u (Price 2008); None: off."""
     adaptive_h: bool = False
     """Solve h_i = eta (m_i / rho_i)^(1/d) with the density each evaluation (grad-h terms included)."""
     eta: float = 1.2
@@ -202,16 +204,18 @@ class Simulation:
             frozen_particles=initial.frozen is not None and bool(np.any(initial.frozen)),
             adaptive_h=options.adaptive_h,
             viscosity_switch="none" if viscosity is None else viscosity.switch,
+            conductivity=options.conductivity is not None,
         )
         self.layout = StateLayout(
             dimension=self.dimension,
             precision=options.precision,
-            entropy_rate=viscosity is not None,
+            entropy_rate=self.spec.entropy_changes,
             frozen=self.spec.frozen_particles,
             rk2=scheme == "rk2",
             adaptive_h=options.adaptive_h,
             velocity_gradients=self.spec.velocity_gradients,
             time_dependent_alpha=self.spec.time_dependent_alpha,
+            conductivity=self.spec.conductivity,
         )
         n = initial.particle_count
         with wp.ScopedDevice(self.device):
@@ -243,6 +247,7 @@ class Simulation:
                 h_iterations=options.h_iterations,
                 alpha_min=0.1 if viscosity is None else viscosity.alpha_min,
                 alpha_decay=0.1 if viscosity is None else viscosity.decay,
+                conductivity_alpha=options.conductivity or 0.0,
             )
             control = TimeStepControl(cfl=options.cfl, fixed_dt=options.fixed_dt, max_dt=options.max_dt)
             alpha_range = (0.0, 0.0) if viscosity is None else (viscosity.alpha_min, viscosity.alpha)

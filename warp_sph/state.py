@@ -35,6 +35,7 @@ FIELDS = {
     "alpha": ("scalar", "time-dependent viscosity: per-particle alpha [1]"),
     "alpha_rate": ("scalar", "time-dependent viscosity: d alpha / dt [1/time]"),
     "start_alpha": ("scalar", "RK2 with time-dependent viscosity: alpha at the start of the step"),
+    "specific_energy": ("scalar", "artificial conductivity: u = A rho^(gamma-1) / (gamma-1) [energy/mass]"),
     "omega": ("scalar", "adaptive h: grad-h correction Omega = 1 + h / (d rho) sum_j m_j dW/dh [1]"),
     "start_position": ("vector", "RK2: position at the start of the step"),
     "start_velocity": ("vector", "RK2: velocity at the start of the step"),
@@ -70,6 +71,7 @@ class StateLayout:
     adaptive_h: bool = False
     velocity_gradients: bool = False
     time_dependent_alpha: bool = False
+    conductivity: bool = False
 
     @property
     def field_names(self) -> tuple[str, ...]:
@@ -80,6 +82,8 @@ class StateLayout:
             names.append("frozen")
         if self.adaptive_h:
             names.append("omega")
+        if self.conductivity:
+            names.append("specific_energy")
         if self.velocity_gradients:
             names += ["velocity_divergence", "velocity_curl"]
         if self.time_dependent_alpha:

@@ -46,6 +46,7 @@ def density_kernel(spec: PhysicsSpec):
     dim = scalar(spec.dimension)
     adaptive = spec.adaptive_h
     gradients = spec.velocity_gradients
+    conductivity = spec.conductivity
     grad3 = wp.types.vector(3, scalar)
     dimension = spec.dimension
 
@@ -84,6 +85,7 @@ def density_kernel(spec: PhysicsSpec):
         velocity: wp.array(dtype=vec),
         velocity_divergence: wp.array(dtype=scalar),
         velocity_curl: wp.array(dtype=scalar),
+        specific_energy: wp.array(dtype=scalar),
     ):
         i = wp.hash_grid_point_id(grid, wp.tid())
         x_i = position[i]
@@ -168,6 +170,8 @@ def density_kernel(spec: PhysicsSpec):
         p = entropy[i] * wp.pow(rho, params.gamma)
         density[i] = rho
         pressure[i] = p
+        if wp.static(conductivity):
+            specific_energy[i] = p / ((params.gamma - one) * rho)
         sound_speed[i] = wp.sqrt(params.gamma * p / rho)
 
     return compute_density

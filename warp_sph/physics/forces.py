@@ -16,6 +16,10 @@ Viscosity switches (compiled in only when chosen):
       d alpha_i/dt = -(alpha_i - alpha_min) decay c_i / h_i + max(-div v_i, 0) (alpha_max - alpha_i),
   alpha_ij = (alpha_i + alpha_j)/2 replaces alpha (alpha_max = the configured alpha) and the quadratic
   term scales with alpha_ij / alpha_max; morris_monaghan_balsara multiplies the source by f_i.
+Artificial conductivity (Price 2008, JCP 227, 10040), for contact discontinuities:
+    du_i/dt = sum_j m_j alpha_u v_sig,u (u_i - u_j) / rho_ij grad_i W_ij(mean) . r_hat,
+    v_sig,u = sqrt(|P_i - P_j| / rho_ij);  applied as dA_i/dt = (gamma - 1) / rho_i^(gamma-1) du_i/dt.
+It is pairwise antisymmetric, so it conserves total thermal energy.
 With adaptive h the pressure terms carry the grad-h factors: P_i / (Omega_i rho_i^2) (Springel &
 Hernquist 2002; Price 2012), which keeps energy conservation exact in the time-continuous limit.
 """
@@ -51,6 +55,8 @@ def force_kernel(spec: PhysicsSpec):
     balsara = spec.balsara
     time_dependent = spec.time_dependent_alpha
     gradients = spec.velocity_gradients
+    conductivity = spec.conductivity
+    entropy_changes = spec.entropy_changes
     pi_ij = viscosity_function(spec.viscosity, spec.precision) if viscous else None
 
     @wp.kernel(module="unique", enable_backward=False)
@@ -72,6 +78,7 @@ def force_kernel(spec: PhysicsSpec):
         velocity_curl: wp.array(dtype=scalar),
         alpha: wp.array(dtype=scalar),
         alpha_rate: wp.array(dtype=scalar),
+        specific_energy: wp.array(dtype=scalar),
     ):
         i = wp.hash_grid_point_id(grid, wp.tid())
         x_i = position[i]
@@ -84,6 +91,10 @@ def force_kernel(spec: PhysicsSpec):
             p_over_rho2_i = p_over_rho2_i / omega[i]
         accel = vec()
         heating = zero
+        conduction = zero
+        u_i = zero
+        if wp.static(conductivity):
+            u_i = specific_energy[i]
         f_i = one
         alpha_i = zero
         if wp.static(viscous):
@@ -135,11 +146,16 @@ def force_kernel(spec: PhysicsSpec):
                                 visc = visc * half * (f_i + f_j)
                             scale += visc * dw_mean
                             heating += m_j * visc * w * dw_mean
+                    if wp.static(conductivity):
+                        rho_mean = half * (rho_i + rho_j)
+                        v_sig_u = wp.sqrt(wp.abs(pressure[i] - pressure[j]) / rho_mean)
+                        conduction += (m_j * params.conductivity_alpha * v_sig_u * (u_i - specific_energy[j])
+                                       / rho_mean * half * (dw_i + dw_j))
                     accel -= (m_j * scale) * unit
         acceleration[i] = accel
         signal_velocity[i] = v_sig_max
-        if wp.static(viscous):
-            entropy_rate[i] = half * (params.gamma - one) / wp.pow(rho_i, params.gamma - one) * heating
+        if wp.static(entropy_changes):
+            entropy_rate[i] = (params.gamma - one) / wp.pow(rho_i, params.gamma - one) * (half * heating + conduction)
         if wp.static(time_dependent):
             source = wp.max(-velocity_divergence[i], zero) * (params.viscosity_alpha - alpha_i)
             if wp.static(balsara):

@@ -37,6 +37,7 @@ class HydroSolver:
         h_iterations: int = 30,
         alpha_min: float = 0.1,
         alpha_decay: float = 0.1,
+        conductivity_alpha: float = 0.0,
     ):
         self.spec = spec
         self.domain = domain
@@ -58,6 +59,7 @@ class HydroSolver:
         params.h_iterations = int(h_iterations)
         params.alpha_min = scalar(alpha_min)
         params.alpha_decay = scalar(alpha_decay)
+        params.conductivity_alpha = scalar(conductivity_alpha)
         self.params = params
         # Periodic minimum image needs the box to be at least two interaction radii long.
         periodic_lengths = [length for length, p in zip(domain.lengths, domain.periodic) if p]
@@ -98,7 +100,7 @@ class HydroSolver:
             dim=state.particle_count,
             inputs=[self.grid.id, self.params, state.position, state.mass, state.smoothing_length, state.entropy],
             outputs=[state.density, state.pressure, state.sound_speed, state.omega, self.h_status, state.velocity,
-                     state.velocity_divergence, state.velocity_curl],
+                     state.velocity_divergence, state.velocity_curl, state.specific_energy],
             device=self.device,
         )
 
@@ -118,7 +120,8 @@ class HydroSolver:
                 state.sound_speed,
             ],
             outputs=[state.acceleration, state.signal_velocity, state.entropy_rate, state.omega,
-                     state.velocity_divergence, state.velocity_curl, state.alpha, state.alpha_rate],
+                     state.velocity_divergence, state.velocity_curl, state.alpha, state.alpha_rate,
+                     state.specific_energy],
             device=self.device,
         )
 

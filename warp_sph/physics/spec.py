@@ -27,6 +27,13 @@ class PhysicsSpec:
     """Solve h_i = eta (m_i / rho_i)^(1/d) with the density, and add the grad-h terms Omega_i."""
     viscosity_switch: str = "none"
     """One of VISCOSITY_SWITCHES: Balsara's shear limiter, a time-dependent alpha, or both."""
+    conductivity: bool = False
+    """Artificial conductivity of thermal energy (Price 2008), applied through the entropy."""
+
+    @property
+    def entropy_changes(self) -> bool:
+        """Some term (viscosity or conductivity) changes the entropy: dA/dt is computed and integrated."""
+        return self.viscosity is not None or self.conductivity
 
     @property
     def balsara(self) -> bool:
@@ -75,5 +82,6 @@ def physics_parameters_type(dimension: int, precision: str):
         h_iterations: int
         alpha_min: scalar
         alpha_decay: scalar
+        conductivity_alpha: scalar
 
     return PhysicsParameters
