@@ -29,7 +29,7 @@ def test_preset_never_enables_viscosity():
     data = {"scene": {"type": "sedov", "dimension": 2, "resolution": 8}, "time": {"t_end": 0.01}, "preset": "accurate"}
     config = load_config(data)
     assert config.physics.viscosity is None
-    assert config.smoothing.kernel == "quartic_spline"
+    assert config.smoothing.kernel == PRESETS["accurate"]["smoothing.kernel"]
 
 
 def test_unknown_preset_is_a_config_error():

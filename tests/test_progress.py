@@ -101,10 +101,12 @@ def test_bar_updates_between_batches_only():
     """on_batch runs once per batch that is not followed by a snapshot, after the clock read."""
     sim = Simulation.from_config(KH, overrides=KH_OVERRIDES)
     seen, snapshots = [], []
-    sim.run(0.1, 0.025, on_snapshot=lambda s: snapshots.append(s.time), on_batch=lambda s: seen.append(
-        (s.time, s.step_count)))
+    snapshot_steps = []
+    sim.run(0.1, 0.025, on_snapshot=lambda s: (snapshots.append(s.time), snapshot_steps.append(s.step_count)),
+            on_batch=lambda s: seen.append((s.time, s.step_count)))
     batch = sim.options.check_interval
-    steps = [0] + [n for _, n in seen]
+    # Every batch ends either in an on_batch call or in a snapshot.
+    steps = sorted(set([n for _, n in seen] + snapshot_steps))
     assert all(0 < b - a <= batch for a, b in zip(steps, steps[1:]))
     assert not set(t for t, _ in seen) & set(snapshots)
     assert len(seen) <= math.ceil(sim.step_count / batch) + len(snapshots)

@@ -49,7 +49,7 @@ PRESETS: dict[str, dict[str, object]] = {
         "run.precision": "float32", "time.cfl": 0.25, "physics.viscosity.switch": "balsara",
     },
     "accurate": {
-        "smoothing.kernel": "quartic_spline", "smoothing.eta": 1.0, "smoothing.h_mode": "adaptive",
+        "smoothing.kernel": "quintic_spline", "smoothing.eta": 1.0, "smoothing.h_mode": "adaptive",
         "run.precision": "float64", "time.cfl": 0.2, "physics.viscosity.switch": "balsara",
     },
 }
