@@ -64,10 +64,15 @@ def main():
     parser.add_argument("--device", default=None)
     parser.add_argument("--steps", type=int, default=50)
     parser.add_argument("--quick", action="store_true", help="small sizes only (CPU)")
+    parser.add_argument("--core", action="store_true", help="Sod and Kelvin-Helmholtz only (the core issue's figures)")
     parser.add_argument("--json", help="write the rows to this file")
     args = parser.parse_args()
     device = args.device or ("cuda:0" if wp.is_cuda_available() else "cpu")
-    if args.quick:
+    if args.core:
+        cases = [("sod", ["scene.resolution=400"]), ("sod", ["scene.resolution=100000"]),
+                 ("kelvin_helmholtz", ["scene.resolution=128"]), ("kelvin_helmholtz", ["scene.resolution=256"])]
+        accuracy = [(400, "float64"), (400, "float32")]
+    elif args.quick:
         cases = [("sod", ["scene.resolution=400"]), ("sod", ["scene.resolution=3200"]),
                  ("kelvin_helmholtz", ["scene.resolution=64"])]
         accuracy = [(400, "float64")]
