@@ -114,8 +114,9 @@ def density_kernel(spec: PhysicsSpec):
                 query = wp.hash_grid_query(grid, p_i, reach * params.grid_max_scale)
                 for j in query:
                     d = displacement(x_i, position[j], params.box_length)
-                    r = wp.length(d)
-                    if r < reach:
+                    r2 = wp.dot(d, d)
+                    if r2 < reach * reach:
+                        r = wp.sqrt(r2)
                         w = kernel_value(r, h)
                         dw = kernel_derivative(r, h)
                         rho += mass[j] * w
@@ -152,11 +153,14 @@ def density_kernel(spec: PhysicsSpec):
             omega[i] = wp.max(om, scalar(0.1))
         else:
             reach = support * h
+            reach2 = reach * reach
             query = wp.hash_grid_query(grid, p_i, params.query_radius)
             for j in query:
                 d = displacement(x_i, position[j], params.box_length)
-                r = wp.length(d)
-                if r < reach:
+                r2 = wp.dot(d, d)
+                # Most candidates from the query's cells lie outside the support: test r^2 first.
+                if r2 < reach2:
+                    r = wp.sqrt(r2)
                     rho += mass[j] * kernel_value(r, h)
                     if wp.static(gradients):
                         if r > zero:

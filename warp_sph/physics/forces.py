@@ -111,10 +111,12 @@ def force_kernel(spec: PhysicsSpec):
         for j in query:
             if j != i:
                 d = displacement(x_i, position[j], params.box_length)
-                r = wp.length(d)
+                r2 = wp.dot(d, d)
                 h_j = smoothing_length[j]
+                reach = support * wp.max(h_i, h_j)
                 # r == 0 (coincident particles) has no direction and zero kernel gradient.
-                if r < support * wp.max(h_i, h_j) and r > zero:
+                if r2 < reach * reach and r2 > zero:
+                    r = wp.sqrt(r2)
                     unit = d / r
                     dw_i = kernel_derivative(r, h_i)
                     dw_j = kernel_derivative(r, h_j)
