@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from .integrators import INTEGRATORS
+from .physics.gravity import EXTERNAL_FIELDS, SOFTENING_KINDS
 from .physics.spec import VISCOSITY_MODELS, VISCOSITY_SWITCHES
 from .precision import PRECISIONS
 from .schema import (
@@ -142,6 +143,38 @@ class ConductivityConfig:
 
 
 @dataclass(frozen=True)
+class GravityConfig:
+    external: str = field(
+        default="none",
+        metadata=option("external field: none, uniform (g) or point_mass (point_mass at point_position)",
+                        choices=EXTERNAL_FIELDS),
+    )
+    g: tuple[float, ...] = field(
+        default=(), metadata=option("uniform: the field vector, one component per axis", unit="length/time^2")
+    )
+    point_mass: float = field(default=1.0, metadata=option("point_mass: its mass M", unit="mass", check=positive))
+    point_position: tuple[float, ...] = field(
+        default=(), metadata=option("point_mass: its position, one component per axis", unit="length")
+    )
+    self_gravity: bool = field(
+        default=False,
+        metadata=option("self-gravity by exact direct summation (O(N^2)); open boundaries only"),
+    )
+    G: float = field(default=1.0, metadata=option("gravitational constant", check=positive))
+    softening: float = field(
+        default=0.01,
+        metadata=option("softening length eps (Plummer) or h (kernel); also in dt <= C sqrt(eps / |a|)",
+                        unit="length", check=positive),
+    )
+    softening_kind: str = field(
+        default="plummer",
+        metadata=option("plummer: -Gm / sqrt(r^2 + eps^2); kernel: cubic spline softened potential "
+                        "(Price & Monaghan 2007), Newtonian beyond 2 eps", choices=SOFTENING_KINDS),
+    )
+    dt_factor: float = field(default=0.3, metadata=option("C in dt <= C sqrt(eps / |a_i|)", check=positive))
+
+
+@dataclass(frozen=True)
 class PhysicsConfig:
     viscosity: ViscosityConfig | None = field(
         default=None, metadata=option("artificial viscosity; the table's presence enables it")
@@ -149,6 +182,9 @@ class PhysicsConfig:
     conductivity: ConductivityConfig | None = field(
         default=None,
         metadata=option("artificial conductivity at contact discontinuities (Price 2008); presence enables it"),
+    )
+    gravity: GravityConfig | None = field(
+        default=None, metadata=option("gravity: external field and/or self-gravity; the table's presence enables it")
     )
 
 

@@ -2,7 +2,8 @@
 
 Totals (reduced in float64 whatever the precision):
     M = sum m_i,  P = sum m_i v_i,  E_kin = sum m_i |v_i|^2 / 2,
-    E_th = sum m_i u_i with u_i = A_i rho_i^(gamma-1) / (gamma - 1).
+    E_th = sum m_i u_i with u_i = A_i rho_i^(gamma-1) / (gamma - 1),
+    E_pot = sum m_i (phi_self,i / 2 + phi_ext,i) with gravity (added to the total energy).
 The guard flags the lowest index of a particle with a NaN or Inf in position, velocity, entropy,
 density or pressure, or a non-positive density; the host reads one integer.
 """
@@ -54,7 +55,17 @@ def _kernels(dimension: int, precision: str):
         if not ok:
             wp.atomic_min(first_bad, 0, i)
 
+    @wp.kernel(module="unique", enable_backward=False)
+    def accumulate_potential_energy(mass: wp.array(dtype=scalar), energy: wp.array(dtype=scalar),
+                                    totals: wp.array(dtype=wp.float64)):
+        i = wp.tid()
+        wp.atomic_add(totals, 0, wp.float64(mass[i]) * wp.float64(energy[i]))
+
+    _kernels_potential[(dimension, precision)] = accumulate_potential_energy
     return accumulate_totals, find_bad_particle
+
+
+_kernels_potential = {}
 
 
 def conserved_totals(state: ParticleState, gamma: float) -> dict[str, float]:
@@ -71,6 +82,14 @@ def conserved_totals(state: ParticleState, gamma: float) -> dict[str, float]:
     out["kinetic_energy"] = float(t[4])
     out["thermal_energy"] = float(t[5])
     out["total_energy"] = float(t[4] + t[5])
+    energy = getattr(state, "gravity_energy", None)
+    if energy is not None:
+        # Gravity: E_pot = sum_i m_i (phi_self,i / 2 + phi_ext,i) (current with the forces).
+        potential = wp.zeros(1, dtype=wp.float64, device=state.device)
+        wp.launch(_kernels_potential[(state.layout.dimension, state.layout.precision)], dim=state.particle_count,
+                  inputs=[state.mass, energy], outputs=[potential], device=state.device)
+        out["potential_energy"] = float(potential.numpy()[0])
+        out["total_energy"] += out["potential_energy"]
     return out
 
 

@@ -249,6 +249,9 @@ class Integrator:
             wp.launch(self._reduce_dt, dim=s.particle_count,
                       inputs=[s.smoothing_length, s.signal_velocity, float(self.control.cfl)],
                       outputs=[self.dt_candidate], device=self.device)
+            if self.solver.gravity is not None:
+                # dt <= C sqrt(eps / |a_i|), combined with the CFL candidate on the device.
+                self.solver.gravity.reduce_time_step(s, self.dt_candidate)
         wp.launch(self._choose_dt, dim=1, inputs=[self.dt_candidate, float(fixed), float(self.control.max_dt)],
                   outputs=[self.clock], device=self.device)
 

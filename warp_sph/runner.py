@@ -311,4 +311,7 @@ def compiled_terms(options, frozen_particles: bool) -> list[str]:
         terms += ["adaptive_smoothing_length", "grad_h_terms"]
     if frozen_particles:
         terms.append("frozen_buffer_particles")
+    from .physics.gravity import compiled_gravity_terms
+
+    terms += compiled_gravity_terms(getattr(options, "gravity", None))
     return terms

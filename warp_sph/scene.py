@@ -5,12 +5,14 @@ config (TOML) -> Config (validated) -> Scene (particles + options) -> Simulation
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from .config import Config, load_config
 from .schema import ConfigError
+from .physics.gravity import GravityOptions
 from .simulation import InitialConditions, SolverOptions, ViscosityOptions
 
 
@@ -45,6 +47,8 @@ def solver_options(config: Config) -> SolverOptions:
         eta=config.smoothing.eta,
         h_tolerance=config.smoothing.tolerance,
         h_iterations=config.smoothing.max_iterations,
+        gravity=None if config.physics.gravity is None
+        else GravityOptions(**dataclasses.asdict(config.physics.gravity)),
     )
 
 

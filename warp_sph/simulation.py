@@ -18,6 +18,7 @@ import warp as wp
 from .diagnostics import conserved_totals, describe_particle, first_bad_particle
 from .integrators import INTEGRATORS, LAST_DT, TIME, Integrator, TimeStepControl
 from .physics import HydroSolver, PhysicsSpec
+from .physics.gravity import GravityOptions, allocate_gravity_arrays
 from .precision import PRECISIONS
 from .smoothing import get_smoothing_kernel
 from .space import Domain
@@ -76,6 +77,8 @@ class SolverOptions:
     eta: float = 1.2
     h_tolerance: float = 1e-4
     h_iterations: int = 30
+    gravity: GravityOptions | None = None
+    """[physics.gravity]: external field and/or direct-summation self-gravity; None: not compiled."""
 
     @property
     def resolved_integrator(self) -> str:
@@ -205,7 +208,12 @@ class Simulation:
             adaptive_h=options.adaptive_h,
             viscosity_switch="none" if viscosity is None else viscosity.switch,
             conductivity=options.conductivity is not None,
+            gravity_external="none" if options.gravity is None else options.gravity.external,
+            self_gravity=options.gravity is not None and bool(options.gravity.self_gravity),
+            gravity_softening="plummer" if options.gravity is None else options.gravity.softening_kind,
         )
+        if options.gravity is not None:
+            options.gravity.validate(self.dimension, initial.domain.periodic)
         self.layout = StateLayout(
             dimension=self.dimension,
             precision=options.precision,
@@ -220,6 +228,7 @@ class Simulation:
         n = initial.particle_count
         with wp.ScopedDevice(self.device):
             self.state = ParticleState(self.layout, n, self.device)
+            allocate_gravity_arrays(self.state, self.spec.gravity)
             positions = initial.domain.wrap_numpy(initial.positions)
             self.state.set_field("position", positions)
             self.state.set_field("velocity", initial.velocities)
@@ -248,6 +257,7 @@ class Simulation:
                 alpha_min=0.1 if viscosity is None else viscosity.alpha_min,
                 alpha_decay=0.1 if viscosity is None else viscosity.decay,
                 conductivity_alpha=options.conductivity or 0.0,
+                gravity=options.gravity,
             )
             control = TimeStepControl(cfl=options.cfl, fixed_dt=options.fixed_dt, max_dt=options.max_dt)
             alpha_range = (0.0, 0.0) if viscosity is None else (viscosity.alpha_min, viscosity.alpha)
@@ -303,6 +313,8 @@ class Simulation:
         """
         if isinstance(viscosity, dict):
             viscosity = ViscosityOptions(**viscosity)
+        if isinstance(options.get("gravity"), dict):
+            options["gravity"] = GravityOptions(**options["gravity"])
         domain = Domain(tuple(map(float, box_lower)), tuple(map(float, box_upper)), tuple(map(bool, periodic)))
         initial = InitialConditions(positions, velocities, masses, entropies, smoothing_length, domain, frozen)
         return cls(initial, SolverOptions(gamma=gamma, viscosity=viscosity, **options), device=device)
@@ -420,7 +432,7 @@ class Simulation:
 
     def get(self, name: str, order: str = "id") -> np.ndarray:
         """A field as numpy; order="id" sorts by particle_id (stable across reordering), "memory" as stored."""
-        if name in ("density", "pressure", "sound_speed", "acceleration", "signal_velocity"):
+        if name in ("density", "pressure", "sound_speed", "acceleration", "signal_velocity", "gravity_potential"):
             self.refresh()
         if name == "internal_energy":
             values = self.get("entropy", order="memory") * self.get("density", order="memory") ** (

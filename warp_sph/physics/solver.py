@@ -12,6 +12,7 @@ from ..space import Domain
 from ..state import PERSISTENT_FIELDS, ParticleState
 from .density import AT_CAP, UNCONVERGED, density_kernel
 from .forces import force_kernel
+from .gravity import GravitySolver
 from .spec import PhysicsSpec, physics_parameters_type
 
 H_HEADROOM = 1.3
@@ -38,6 +39,7 @@ class HydroSolver:
         alpha_min: float = 0.1,
         alpha_decay: float = 0.1,
         conductivity_alpha: float = 0.0,
+        gravity=None,
     ):
         self.spec = spec
         self.domain = domain
@@ -69,6 +71,9 @@ class HydroSolver:
         self._resize_grid(max_smoothing_length * (H_HEADROOM if spec.adaptive_h else 1.0))
         self._density = density_kernel(spec)
         self._forces = force_kernel(spec)
+        # Gravity (a GravityOptions, or None: nothing compiled, nothing launched).
+        self.gravity = None if gravity is None else GravitySolver(gravity, spec.dimension, spec.precision,
+                                                                  spec.periodic, device)
         self.h_status = wp.zeros(2, dtype=wp.int32, device=device)
         self._h_max_buffer = wp.zeros(1, dtype=wp.float64, device=device)
         self.h_cap_hits = 0
@@ -130,6 +135,8 @@ class HydroSolver:
         self.update_neighbors(state)
         self.compute_density(state)
         self.compute_forces(state)
+        if self.gravity is not None:
+            self.gravity.apply(state)
 
     def adapt_grid(self, state: ParticleState) -> bool:
         """Adaptive h, between batches: resize the grid to the current largest h. True if it changed.

@@ -29,6 +29,17 @@ class PhysicsSpec:
     """One of VISCOSITY_SWITCHES: Balsara's shear limiter, a time-dependent alpha, or both."""
     conductivity: bool = False
     """Artificial conductivity of thermal energy (Price 2008), applied through the entropy."""
+    gravity_external: str = "none"
+    """Gravity (physics/gravity.py): none, uniform or point_mass external field."""
+    self_gravity: bool = False
+    """Self-gravity by direct summation (open boundaries only)."""
+    gravity_softening: str = "plummer"
+    """Softening of the self-gravity: plummer or kernel."""
+
+    @property
+    def gravity(self) -> bool:
+        """A gravity sweep is compiled and launched after the force sweep."""
+        return self.gravity_external != "none" or self.self_gravity
 
     @property
     def entropy_changes(self) -> bool:

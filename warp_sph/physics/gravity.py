@@ -1,0 +1,247 @@
+"""Gravity: a uniform field, a fixed point mass and self-gravity by direct summation.
+
+Compiled only when `[physics.gravity]` is present (`SolverOptions.gravity`); the PhysicsSpec keys
+the generated kernel (external field kind, self-gravity on/off, softening kind). One thread per
+particle adds, after the hydro force sweep,
+
+    a_i += g                                              (uniform field, phi_ext = -g . x)
+    a_i += -G M (x_i - X) / (|x_i - X|^2 + eps^2)^(3/2)   (point mass, Plummer-softened)
+    a_i += -G sum_{j != i} m_j grad phi(r_ij, eps)        (self-gravity, exact O(N^2) sum)
+
+Softening of the self-gravity: "plummer", phi(r) = -1 / sqrt(r^2 + eps^2), or "kernel", the
+potential of a cubic spline (M4) mass distribution with h = eps (support 2 eps; Price & Monaghan
+2007, their eq. A1-A2), exactly Newtonian beyond r = 2 eps. Open boundaries only: self-gravity with
+a periodic axis is refused (no Ewald summation).
+
+Per particle the potential phi_i (self + external) is stored in `gravity_potential` and the
+potential energy per unit mass e_i = phi_self,i / 2 + phi_ext,i in `gravity_energy`, so that
+E_pot = sum_i m_i e_i. Both arrays exist only with gravity.
+
+Time step: dt <= C sqrt(eps / |a_i|), reduced on the device into the integrator's dt candidate
+(combined there with the CFL criterion; no host round trip).
+"""
+
+import functools
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import warp as wp
+
+from ..precision import scalar_type, vector_type
+
+EXTERNAL_FIELDS = ("none", "uniform", "point_mass")
+SOFTENING_KINDS = ("plummer", "kernel")
+
+
+@dataclass(frozen=True)
+class GravityOptions:
+    external: str = "none"
+    """none, uniform (field g) or point_mass (mass point_mass at point_position)."""
+    g: tuple = ()
+    point_mass: float = 1.0
+    point_position: tuple = ()
+    self_gravity: bool = False
+    G: float = 1.0
+    softening: float = 0.01
+    """Length eps of the Plummer softening, or h of the kernel softening; also sets the time step."""
+    softening_kind: str = "plummer"
+    dt_factor: float = 0.3
+    """C in dt <= C sqrt(eps / |a_i|)."""
+
+    def validate(self, dimension: int, periodic) -> None:
+        prefix = "physics.gravity"
+        if self.external not in EXTERNAL_FIELDS:
+            raise ValueError(f"{prefix}.external = {self.external!r}: must be one of {', '.join(EXTERNAL_FIELDS)}")
+        if self.softening_kind not in SOFTENING_KINDS:
+            raise ValueError(f"{prefix}.softening_kind = {self.softening_kind!r}: must be one of "
+                             f"{', '.join(SOFTENING_KINDS)}")
+        if not (self.softening > 0.0 and math.isfinite(self.softening)):
+            raise ValueError(f"{prefix}.softening = {self.softening}: must be > 0")
+        if not self.dt_factor > 0.0:
+            raise ValueError(f"{prefix}.dt_factor = {self.dt_factor}: must be > 0")
+        if self.external == "uniform" and len(self.g) != dimension:
+            raise ValueError(f"{prefix}.g = {list(self.g)}: expected {dimension} components (one per axis)")
+        if self.external == "point_mass":
+            if len(self.point_position) != dimension:
+                raise ValueError(f"{prefix}.point_position = {list(self.point_position)}: expected {dimension} "
+                                 "components (one per axis)")
+            if not self.point_mass > 0.0:
+                raise ValueError(f"{prefix}.point_mass = {self.point_mass}: must be > 0")
+        if self.self_gravity and any(periodic):
+            axes = ", ".join(str(a) for a, p in enumerate(periodic) if p)
+            raise ValueError(f"{prefix}.self_gravity = true needs open (isolated) boundaries, but axis {axes} "
+                             "is periodic: periodic self-gravity (Ewald / TreePM) is not implemented")
+        if self.external == "none" and not self.self_gravity:
+            raise ValueError(f"{prefix}: the table enables nothing: set external = 'uniform' | 'point_mass' "
+                             "or self_gravity = true (or remove the table)")
+
+
+def compiled_gravity_terms(options: GravityOptions | None) -> list[str]:
+    if options is None:
+        return []
+    terms = []
+    if options.external != "none":
+        terms.append(f"gravity_external:{options.external}")
+    if options.self_gravity:
+        terms.append(f"self_gravity_direct:{options.softening_kind}")
+    return terms + ["gravity_time_step"]
+
+
+@functools.cache
+def gravity_parameters_type(dimension: int, precision: str):
+    scalar = scalar_type(precision)
+    vec = vector_type(dimension, precision)
+
+    @wp.struct
+    class GravityParameters:
+        G: scalar
+        softening: scalar
+        g: vec
+        point_mass: scalar
+        point_position: vec
+
+    return GravityParameters
+
+
+@functools.cache
+def gravity_kernel(dimension: int, precision: str, external: str, self_gravity: bool, softening_kind: str):
+    """The gravity sweep for one combination of compile-time choices (cached)."""
+    scalar = scalar_type(precision)
+    vec = vector_type(dimension, precision)
+    params_type = gravity_parameters_type(dimension, precision)
+    uniform = external == "uniform"
+    point_mass = external == "point_mass"
+    kernel_softening = softening_kind == "kernel"
+    zero, half, one, two = scalar(0.0), scalar(0.5), scalar(1.0), scalar(2.0)
+
+    # Literal arithmetic inside a kernel is float32: the coefficients are built here at full precision.
+    c2_3, c4_3, c8_3 = scalar(2.0 / 3.0), scalar(4.0 / 3.0), scalar(8.0 / 3.0)
+    c1_6, c1_30 = scalar(1.0 / 6.0), scalar(1.0 / 30.0)
+    c3_10, c1_10, c7_5, c6_5, c8_5 = scalar(0.3), scalar(0.1), scalar(1.4), scalar(1.2), scalar(1.6)
+    c3, c15 = scalar(3.0), scalar(15.0)
+
+    @wp.kernel(module="unique", enable_backward=False)
+    def add_gravity(
+        params: params_type, count: int, position: wp.array(dtype=vec), mass: wp.array(dtype=scalar),
+        acceleration: wp.array(dtype=vec), potential: wp.array(dtype=scalar), energy: wp.array(dtype=scalar),
+    ):
+        i = wp.tid()
+        xi = position[i]
+        a = vec()
+        phi_self = zero
+        phi_ext = zero
+        eps = params.softening
+        if wp.static(self_gravity):
+            eps2 = eps * eps
+            inv_h = one / eps
+            for j in range(count):
+                if j != i:
+                    dx = xi - position[j]
+                    r2 = wp.dot(dx, dx)
+                    gm = params.G * mass[j]
+                    if wp.static(kernel_softening):
+                        # Cubic spline softened potential phi = G m f(q) / h, force -G m f'(q) / h^2 r_hat.
+                        r = wp.sqrt(r2)
+                        q = r * inv_h
+                        f = zero
+                        fq = zero  # f'(q) / q
+                        if q < one:
+                            q2 = q * q
+                            f = (c2_3 * q2 - c3_10 * q2 * q2 + c1_10 * q2 * q2 * q
+                                 - c7_5)
+                            fq = c4_3 - c6_5 * q2 + half * q2 * q
+                        elif q < two:
+                            q2 = q * q
+                            f = (c4_3 * q2 - q2 * q + c3_10 * q2 * q2
+                                 - c1_30 * q2 * q2 * q - c8_5 + one / (c15 * q))
+                            fq = (c8_3 - c3 * q + c6_5 * q2
+                                  - c1_6 * q2 * q - one / (c15 * q2 * q))
+                        else:
+                            f = -one / q
+                            fq = one / (q * q * q)
+                        phi_self += gm * f * inv_h
+                        a -= dx * (gm * fq * inv_h * inv_h * inv_h)
+                    else:
+                        inv = one / wp.sqrt(r2 + eps2)
+                        phi_self -= gm * inv
+                        a -= dx * (gm * inv * inv * inv)
+        if wp.static(uniform):
+            a += params.g
+            phi_ext -= wp.dot(params.g, xi)
+        if wp.static(point_mass):
+            dx = xi - params.point_position
+            inv = one / wp.sqrt(wp.dot(dx, dx) + eps * eps)
+            gm = params.G * params.point_mass
+            phi_ext -= gm * inv
+            a -= dx * (gm * inv * inv * inv)
+        acceleration[i] = acceleration[i] + a
+        potential[i] = phi_self + phi_ext
+        energy[i] = half * phi_self + phi_ext
+
+    return add_gravity
+
+
+@functools.cache
+def gravity_time_step_kernel(precision: str, dimension: int):
+    vec = vector_type(dimension, precision)
+
+    @wp.kernel(module="unique", enable_backward=False)
+    def reduce_gravity_time_step(
+        acceleration: wp.array(dtype=vec), softening: wp.float64, factor: wp.float64,
+        candidate: wp.array(dtype=wp.float64),
+    ):
+        i = wp.tid()
+        a = acceleration[i]
+        a2 = wp.float64(0.0)
+        for axis in range(wp.static(dimension)):
+            a2 += wp.float64(a[axis]) * wp.float64(a[axis])
+        if a2 > wp.float64(0.0):
+            wp.atomic_min(candidate, 0, factor * wp.sqrt(softening / wp.sqrt(a2)))
+
+    return reduce_gravity_time_step
+
+
+def allocate_gravity_arrays(state, enabled: bool) -> None:
+    """Attach `gravity_potential` and `gravity_energy` to a ParticleState (None without gravity)."""
+    scalar = scalar_type(state.layout.precision)
+    for name in ("gravity_potential", "gravity_energy"):
+        setattr(state, name, wp.zeros(state.particle_count, dtype=scalar, device=state.device) if enabled else None)
+
+
+class GravitySolver:
+    """Holds the runtime parameters and launches the gravity sweep and its time-step reduction."""
+
+    def __init__(self, options: GravityOptions, dimension: int, precision: str, periodic, device):
+        options.validate(dimension, periodic)
+        self.options = options
+        self.device = device
+        self.dimension = dimension
+        scalar = scalar_type(precision)
+        vec = vector_type(dimension, precision)
+        params = gravity_parameters_type(dimension, precision)()
+        params.G = scalar(options.G)
+        params.softening = scalar(options.softening)
+        params.g = vec(*options.g) if options.external == "uniform" else vec()
+        params.point_mass = scalar(options.point_mass)
+        params.point_position = vec(*options.point_position) if options.external == "point_mass" else vec()
+        self.params = params
+        self._kernel = gravity_kernel(dimension, precision, options.external, bool(options.self_gravity),
+                                      options.softening_kind)
+        self._time_step = gravity_time_step_kernel(precision, dimension)
+
+    def apply(self, state) -> None:
+        """Add the gravitational acceleration to `state.acceleration` and store the potentials."""
+        wp.launch(self._kernel, dim=state.particle_count,
+                  inputs=[self.params, state.particle_count, state.position, state.mass],
+                  outputs=[state.acceleration, state.gravity_potential, state.gravity_energy], device=self.device)
+
+    def reduce_time_step(self, state, candidate) -> None:
+        wp.launch(self._time_step, dim=state.particle_count,
+                  inputs=[state.acceleration, float(self.options.softening), float(self.options.dt_factor)],
+                  outputs=[candidate], device=self.device)
+
+
+def plummer_softened_potential(r: np.ndarray, mass: float, softening: float, G: float = 1.0) -> np.ndarray:
+    """Host reference: -G M / sqrt(r^2 + eps^2)."""
+    return -G * mass / np.sqrt(np.asarray(r) ** 2 + softening**2)
