@@ -268,6 +268,7 @@ def run_config(
         initial_totals=dict(initial_totals),
         final_totals=final_totals,
         conservation=conservation_errors(initial_totals, final_totals, scale),
+        momentum_reference=MOMENTUM_REFERENCE if scale > 0 else "nothing: absolute, the gas starts at rest",
         files=files,
         checkpoints=checkpoints,
     )
