@@ -233,10 +233,16 @@ def run_config(
         # last state that passed the check is, as a final snapshot, so the failure can be inspected.
         if run_dir is not None and sim.restore_last_good():
             last = run_dir.pvd.entries()[-1][0] if run_dir.pvd.entries() else None
+            note = {}
             if last is None or sim.time > last:
-                write_snapshot(sim, checkpoint_allowed=False)
+                try:
+                    write_snapshot(sim, checkpoint_allowed=False)
+                except NonFiniteStateError as again:
+                    # The last checked state fails at its own positions (RK2 midpoint passed): keep
+                    # the snapshots as they are and say so.
+                    note = {"last_good_not_written": str(again)}
             run_dir.write_metadata({**metadata, "failed": str(err), "last_good_time": sim.time,
-                                    "last_good_step": sim.step_count})
+                                    "last_good_step": sim.step_count, **note})
         raise
     finally:
         display.close()

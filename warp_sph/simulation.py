@@ -41,6 +41,15 @@ class NonFiniteStateError(RuntimeError):
         self.particle_id = particle_id
 
 
+class TimeStepCollapseError(NonFiniteStateError):
+    """The CFL time step fell by many orders of magnitude: the run is unstable (velocities running away)
+    even though every value is still finite. Handled like a non-finite state (exit code 3)."""
+
+
+COLLAPSE_FACTOR = 1e-10
+"""A CFL time step this much smaller than the span being advanced counts as a collapse (10^10 steps)."""
+
+
 @dataclass(frozen=True)
 class ViscosityOptions:
     model: str = "monaghan_gingold"
@@ -360,6 +369,7 @@ class Simulation:
         on_batch(sim) runs after each batch that ends before t_stop and max_steps (progress, checkpoints).
         """
         batch = self.options.check_interval
+        start_time = self._time
         with wp.ScopedDevice(self.device):
             self.integrator.set_stop(t_stop)
             while self._time < t_stop:
@@ -374,7 +384,13 @@ class Simulation:
                 for _ in range(count):
                     self.integrator.step()
                 self._read_clock()
+                if self.integrator.scheme == "rk2":
+                    # RK2 leaves the midpoint density: check the state at its own positions. The next
+                    # step reuses this evaluation, so it costs nothing.
+                    self.integrator.refresh_derived_fields()
                 self.check_finite()
+                if self._time < t_stop:
+                    self._check_collapse(t_stop - start_time)
                 if self.solver.adapt_grid(self.state):
                     self.integrator.derived_fields_current = False
                 if self._steps == steps_before and self._time < t_stop:
@@ -382,6 +398,20 @@ class Simulation:
                 if on_batch is not None and self._time < t_stop and (max_steps is None or self._steps < max_steps):
                     on_batch(self)
         return True
+
+    def _check_collapse(self, span: float):
+        if self._dt <= 0.0 or self.options.fixed_dt is not None:
+            return
+        if self._dt < COLLAPSE_FACTOR * span:
+            index = int(np.argmax(np.linalg.norm(self.state.velocity.numpy().reshape(self.state.particle_count, -1),
+                                                 axis=1)))
+            pid = int(self.state.particle_id[index : index + 1].numpy()[0])
+            raise TimeStepCollapseError(
+                f"time step collapsed to {self._dt:.3g} (advancing {span:.3g}) at step {self._steps}, "
+                f"t = {self._time:.6g}: the run is unstable (is time.cfl = {self.options.cfl} too large?); "
+                f"fastest particle {describe_particle(self.state, index)}",
+                step=self._steps, time=self._time, particle_id=pid,
+            )
 
     def _check_time_step(self, steps_before: int | None = None):
         if steps_before is not None and self._steps == steps_before:
@@ -450,7 +480,12 @@ class Simulation:
         return values
 
     def snapshot_fields(self) -> dict[str, np.ndarray]:
-        """The fields written to every snapshot, in particle-id order."""
+        """The fields written to every snapshot, in particle-id order.
+
+        Density and pressure are recomputed at the current positions first (RK2 leaves the midpoint
+        ones) and checked again, so a snapshot never holds NaN/Inf."""
+        self.refresh()
+        self.check_finite()
         names = ("velocity", "density", "pressure", "entropy", "internal_energy", "mass", "smoothing_length",
                  "particle_id")
         fields = {name: self.get(name) for name in names}

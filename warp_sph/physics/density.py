@@ -150,6 +150,9 @@ def density_kernel(spec: PhysicsSpec):
                     wp.atomic_add(h_status, UNCONVERGED, 1)
             smoothing_length[i] = h
             om = one + h / (dim * rho) * drho_dh
+            if not converged and h >= params.h_max * scalar(0.999):
+                # h is pinned at the cap and no longer a function of rho: no grad-h term.
+                om = one
             omega[i] = wp.max(om, scalar(0.1))
         else:
             reach = support * h

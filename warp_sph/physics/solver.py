@@ -146,7 +146,8 @@ class HydroSolver:
         """
         if not self.spec.adaptive_h:
             return False
-        status = self.h_status.numpy()
+        # copy(): on the CPU numpy() is a view of the array that is zeroed next.
+        status = self.h_status.numpy().copy()
         self.h_status.zero_()
         self.h_cap_hits += int(status[AT_CAP])
         self.h_unconverged += int(status[UNCONVERGED])
