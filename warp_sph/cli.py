@@ -168,19 +168,13 @@ def _check(config) -> int:
 
     from .runner import compiled_terms
     from .scene import build_scene
-    from .state import StateLayout
+    from .simulation import plan_run
 
     print(tomli_w.dumps(config.to_dict()))
     scene = build_scene(config)
     options = scene.solver_options
     ic = scene.initial_conditions
-    layout = StateLayout(
-        dimension=ic.domain.dimension,
-        precision=options.precision,
-        entropy_rate=options.viscosity is not None or options.conductivity is not None,
-        frozen=ic.frozen is not None and bool(ic.frozen.any()),
-        rk2=options.resolved_integrator == "rk2",
-    )
+    _, layout = plan_run(ic, options)
     bytes_per_particle = _bytes_per_particle(layout)
     terms = compiled_terms(options, layout.frozen)
     print(f"# scene          {config.scene_type}: {scene.description}")

@@ -191,6 +191,38 @@ def resolve_device(device: str | None):
         raise ValueError(f"device = {device!r} is not available: choose one of auto, {available}") from exc
 
 
+def plan_run(initial: InitialConditions, options: SolverOptions) -> tuple[PhysicsSpec, StateLayout]:
+    """The compile-time choices (what the kernels contain) and the state arrays of a run."""
+    viscosity = options.viscosity
+    gravity = options.gravity
+    spec = PhysicsSpec(
+        dimension=initial.domain.dimension,
+        precision=options.precision,
+        smoothing_kernel=options.smoothing_kernel,
+        periodic=tuple(initial.domain.periodic),
+        viscosity=None if viscosity is None else viscosity.model,
+        frozen_particles=initial.frozen is not None and bool(np.any(initial.frozen)),
+        adaptive_h=options.adaptive_h,
+        viscosity_switch="none" if viscosity is None else viscosity.switch,
+        conductivity=options.conductivity is not None,
+        gravity_external="none" if gravity is None else gravity.external,
+        self_gravity=gravity is not None and bool(gravity.self_gravity),
+        gravity_softening="plummer" if gravity is None else gravity.softening_kind,
+    )
+    layout = StateLayout(
+        dimension=spec.dimension,
+        precision=options.precision,
+        entropy_rate=spec.entropy_changes,
+        frozen=spec.frozen_particles,
+        rk2=options.resolved_integrator == "rk2",
+        adaptive_h=options.adaptive_h,
+        velocity_gradients=spec.velocity_gradients,
+        time_dependent_alpha=spec.time_dependent_alpha,
+        conductivity=spec.conductivity,
+    )
+    return spec, layout
+
+
 class Simulation:
     """An SPH gas simulation on one Warp device."""
 
@@ -207,33 +239,9 @@ class Simulation:
         self.domain = initial.domain
         scheme = options.resolved_integrator
         viscosity = options.viscosity
-        self.spec = PhysicsSpec(
-            dimension=self.dimension,
-            precision=options.precision,
-            smoothing_kernel=options.smoothing_kernel,
-            periodic=tuple(initial.domain.periodic),
-            viscosity=None if viscosity is None else viscosity.model,
-            frozen_particles=initial.frozen is not None and bool(np.any(initial.frozen)),
-            adaptive_h=options.adaptive_h,
-            viscosity_switch="none" if viscosity is None else viscosity.switch,
-            conductivity=options.conductivity is not None,
-            gravity_external="none" if options.gravity is None else options.gravity.external,
-            self_gravity=options.gravity is not None and bool(options.gravity.self_gravity),
-            gravity_softening="plummer" if options.gravity is None else options.gravity.softening_kind,
-        )
+        self.spec, self.layout = plan_run(initial, options)
         if options.gravity is not None:
             options.gravity.validate(self.dimension, initial.domain.periodic)
-        self.layout = StateLayout(
-            dimension=self.dimension,
-            precision=options.precision,
-            entropy_rate=self.spec.entropy_changes,
-            frozen=self.spec.frozen_particles,
-            rk2=scheme == "rk2",
-            adaptive_h=options.adaptive_h,
-            velocity_gradients=self.spec.velocity_gradients,
-            time_dependent_alpha=self.spec.time_dependent_alpha,
-            conductivity=self.spec.conductivity,
-        )
         n = initial.particle_count
         with wp.ScopedDevice(self.device):
             self.state = ParticleState(self.layout, n, self.device)
