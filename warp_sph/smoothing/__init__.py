@@ -2,6 +2,10 @@
 
 A smoothing kernel is a compile-time choice: `get_smoothing_kernel(name)` returns a description whose
 `warp_functions(dimension, precision)` builds the specialised `wp.func`s W(r, h) and dW/dr(r, h).
+
+Each kernel module spells its polynomial out as its own wp.func rather than sharing a generic
+polynomial loop over coefficient tuples: a `wp.static` that indexes a tuple with a loop variable is
+resolved after Warp hashes the function, so two kernels would share one cache entry.
 """
 
 from __future__ import annotations
