@@ -48,6 +48,8 @@ import math
 
 import numpy as np
 
+from ._inputs import real_number as _real
+
 __all__ = [
     "GRESHO_GAMMA",
     "GRESHO_DENSITY",
@@ -63,16 +65,6 @@ __all__ = [
 
 GRESHO_GAMMA = 5.0 / 3.0
 GRESHO_DENSITY = 1.0
-
-
-def _real(value, name: str) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a real number, got {value!r}") from None
-    if not math.isfinite(v):
-        raise ValueError(f"{name} must be finite, got {v!r}")
-    return v
 
 
 def _gamma(gamma) -> float:

@@ -61,6 +61,8 @@ import math
 
 import numpy as np
 
+from ._inputs import real_number as _real
+
 __all__ = ["SedovSolution"]
 
 _GL_X, _GL_W = np.polynomial.legendre.leggauss(48)
@@ -78,16 +80,6 @@ def _tanh_sinh_unit(step: float = 1.0 / 32.0, tau_max: float = 4.0):
 
 
 _TS_NEG_LOG_U, _TS_W_OVER_U = _tanh_sinh_unit()
-
-
-def _real(value, name: str) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a real number, got {value!r}") from None
-    if not math.isfinite(v):
-        raise ValueError(f"{name} must be finite, got {v!r}")
-    return v
 
 
 def _validate_dimension(dimension) -> int:

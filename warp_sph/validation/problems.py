@@ -134,6 +134,14 @@ def _run(config: Path, overrides: list[str], device, checkpoints, on_checkpoint=
     return sim, record
 
 
+def _resolution_overrides(resolution: int, t_end: float | None) -> list[str]:
+    """--set overrides for one resolution, and the end time when the caller chose one."""
+    overrides = [f"scene.resolution={resolution}"]
+    if t_end is not None:
+        overrides.append(f"time.t_end={t_end}")
+    return overrides
+
+
 def _t_end(config: Path, overrides) -> float:
     return float(load_config(config, overrides=overrides).time.t_end)
 
@@ -189,9 +197,7 @@ def validate_riemann(problem: str = "sod", resolutions=None, device=None, quick:
     result = None
     best = None
     for n in resolutions:
-        overrides = [f"scene.resolution={n}"]
-        if t_end is not None:
-            overrides.append(f"time.t_end={t_end}")
+        overrides = _resolution_overrides(n, t_end)
         _log(log, f"  {problem}: resolution {n}")
         t_stop = _t_end(config, overrides)
         if result is None:
@@ -257,9 +263,7 @@ def validate_sedov(dimension: int = 3, resolutions=None, device=None, quick: boo
     result = None
     best = None
     for n in resolutions:
-        overrides = [f"scene.resolution={n}"]
-        if t_end is not None:
-            overrides.append(f"time.t_end={t_end}")
+        overrides = _resolution_overrides(n, t_end)
         _log(log, f"  {problem}: resolution {n}")
         t_stop = _t_end(config, overrides)
         sim, record = _run(config, overrides, device, [t_stop])
