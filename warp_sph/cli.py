@@ -5,6 +5,7 @@
     warp-sph check CONFIG [--set KEY=VALUE]...     validate, print the resolved config and what it compiles
     warp-sph scenes                                 list the scene types
     warp-sph plot RUN_DIR [--field F] [--snapshots all|last|few|I,J] [--movie] [--out DIR]
+                          [--map slice|column] [--pixels N]
                                                     PNGs (and a GIF) of a run directory (needs matplotlib)
     warp-sph docs [--out FILE] [--check]            regenerate docs/config_reference.md from the schema
 
@@ -56,6 +57,10 @@ def _parser() -> argparse.ArgumentParser:
     plot.add_argument("--movie", action="store_true", help="also write an animated GIF of the snapshots")
     plot.add_argument("--fps", type=float, default=4.0, help="movie frames per second (default 4)")
     plot.add_argument("--out", help="directory for the pictures (default RUN_DIR/plots)")
+    plot.add_argument("--map", dest="map_mode", choices=("slice", "column"), default="slice",
+                      help="3D maps: the cross section through the middle of the box (default) or the column "
+                           "integral along z")
+    plot.add_argument("--pixels", type=int, default=512, help="map pixels along the longer side (default 512)")
 
     docs = sub.add_parser("docs", help="regenerate docs/config_reference.md from the config schema")
     docs.add_argument("--out", default="docs/config_reference.md", help="file to write; - prints it")
@@ -103,8 +108,10 @@ def _plot(args) -> int:
     from .plot import MissingDependencyError, PlotError, plot_run
 
     try:
+        if args.pixels < 16:
+            raise PlotError(f"--pixels {args.pixels}: must be >= 16")
         summary = plot_run(args.run_dir, field=args.field, snapshots=args.snapshots, movie=args.movie,
-                           out=args.out, fps=args.fps)
+                           out=args.out, fps=args.fps, map_mode=args.map_mode, pixels=args.pixels)
     except (PlotError, MissingDependencyError) as err:
         print(f"warp-sph: error: {err}", file=sys.stderr)
         return EXIT_BAD_CONFIG

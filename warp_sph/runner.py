@@ -167,6 +167,8 @@ def run_config(
             "particle_count": sim.state.particle_count,
             "integrator": sim.integrator.scheme,
             "compiled_terms": compiled_terms(sim.options, sim.spec.frozen_particles),
+            # The box, for readers of the run (warp_sph.io.read_run, the maps of `warp-sph plot`).
+            "domain": domain_record(scene.initial_conditions.domain),
         }
         run_dir.write_metadata(metadata)
 
@@ -303,6 +305,12 @@ def _open_resume(config: Config, resume, output_directory, write_output: bool, o
         return None
     ckpt.check_resumable(checkpoint, config)
     return checkpoint
+
+
+def domain_record(domain) -> dict:
+    """The simulation box as metadata.json holds it (read back by warp_sph.io.read_run)."""
+    return {"lower": [float(v) for v in domain.lower], "upper": [float(v) for v in domain.upper],
+            "periodic": [bool(v) for v in domain.periodic]}
 
 
 def compiled_terms(options, frozen_particles: bool) -> list[str]:

@@ -7,6 +7,7 @@ Layout::
     <run>/config.toml                   the configuration the run used
     <run>/metadata.json                 versions, device, precision, git revision
     <run>/totals.csv                    one row of conserved totals per output
+    <run>/plots/                        pictures of `warp-sph plot` (PNG, GIF)
 
 Every file is written so that a crash leaves it usable: snapshots, the
 ``.pvd``, the config and the metadata are replaced atomically (temporary file
@@ -14,8 +15,9 @@ Every file is written so that a crash leaves it usable: snapshots, the
 at a time.
 
 A non-empty directory is only reused with ``overwrite=True``, and even then
-only files warp_sph writes are removed (see :data:`OWNED_FILES`); anything
-else the user keeps in the directory survives.
+only files warp_sph writes are removed (see :data:`OWNED_FILES`, and the
+PNG/GIF pictures in ``plots/``, which would otherwise show the old run);
+anything else the user keeps in the directory survives.
 """
 
 from __future__ import annotations
@@ -37,16 +39,19 @@ from warp_sph.io import vtk
 from warp_sph.io.pvd import PvdCollection
 from warp_sph.io.vtk import TMP_MARKER, atomic_output
 
-__all__ = ["OWNED_FILES", "RunDirectory"]
+__all__ = ["OWNED_FILES", "PLOT_DIR", "RunDirectory"]
 
 PVD_NAME = "sim.pvd"
 SNAPSHOT_DIR = "snapshots"
 CONFIG_NAME = "config.toml"
 METADATA_NAME = "metadata.json"
 TOTALS_NAME = "totals.csv"
+PLOT_DIR = "plots"
+PLOT_FILES = ("*.png", "*.gif")
 
 # Top-level glob patterns removed by overwrite=True. The snapshots/ folder is
-# cleaned of *.vtp (and temporaries) and removed only if that empties it.
+# cleaned of *.vtp (and temporaries), plots/ of PLOT_FILES; each is removed
+# only if that empties it.
 OWNED_FILES = ("*.vtp", "*.pvd", CONFIG_NAME, METADATA_NAME, TOTALS_NAME, f".*{TMP_MARKER}*")
 
 
@@ -125,13 +130,15 @@ class RunDirectory:
             for p in self._path.glob(pattern):
                 if p.is_symlink() or p.is_file():
                     p.unlink()
-        snap = self._path / SNAPSHOT_DIR
-        if snap.is_dir() and not snap.is_symlink():
-            for p in list(snap.glob("*.vtp")) + list(snap.glob(f".*{TMP_MARKER}*")):
-                if p.is_symlink() or p.is_file():
-                    p.unlink()
-            if not any(snap.iterdir()):
-                snap.rmdir()
+        for folder, patterns in ((SNAPSHOT_DIR, ("*.vtp", f".*{TMP_MARKER}*")), (PLOT_DIR, PLOT_FILES)):
+            sub = self._path / folder
+            if sub.is_dir() and not sub.is_symlink():
+                for pattern in patterns:
+                    for p in sub.glob(pattern):
+                        if p.is_symlink() or p.is_file():
+                            p.unlink()
+                if not any(sub.iterdir()):
+                    sub.rmdir()
 
     @property
     def path(self) -> Path:
