@@ -490,7 +490,8 @@ def draw_map(fig, run: RunData, index: int, field: str = "density", limits: tupl
     ``rendered`` = (image, frozen share) from :func:`render_snapshot` skips the rendering. The
     frozen particles' region (where they hold at least half of the interpolant) is hatched.
     Returns ``{"time", "index", "particles", "field", "mode", "slice_z", "extent", "pixels",
-    "frozen_particles", "image"}`` (image: the :class:`RenderedMap`).
+    "frozen_particles", "image", "frozen_share"}`` (image: the :class:`RenderedMap`; frozen_share
+    the frozen particles' fraction of sum V W per pixel, None without frozen particles).
     """
     fig.clf()
     ax = fig.add_subplot()
@@ -501,8 +502,7 @@ def draw_map(fig, run: RunData, index: int, field: str = "density", limits: tupl
     vmin, vmax = limits if limits is not None else (None, None)
     import matplotlib
 
-    cmap = matplotlib.colormaps["viridis"].copy()
-    cmap.set_bad("0.85")  # pixels no particle reaches (normalised maps of open boxes)
+    cmap = matplotlib.colormaps["viridis"].with_extremes(bad="0.85")  # pixels no particle reaches
     shown = ax.imshow(image.values, origin="lower", extent=image.extent, cmap=cmap, vmin=vmin, vmax=vmax,
                       interpolation="nearest", aspect="equal")
     shown.set_gid("map")
@@ -513,7 +513,8 @@ def draw_map(fig, run: RunData, index: int, field: str = "density", limits: tupl
         xc, yc = image.pixel_centres
         fraction = np.nan_to_num(share.values, nan=0.0)
         if fraction.max() >= 0.5:
-            ax.contourf(xc, yc, fraction, levels=[0.5, 2.0], colors="none", hatches=["////"])
+            hatched = ax.contourf(xc, yc, fraction, levels=[0.5, 2.0], colors="none", hatches=["////"])
+            hatched.set_gid("frozen")
             ax.contour(xc, yc, fraction, levels=[0.5], colors="white", linewidths=0.8)
             ax.legend(handles=[Patch(facecolor="none", edgecolor="black", hatch="////",
                                      label=f"frozen particles ({frozen_count})")],
@@ -528,7 +529,8 @@ def draw_map(fig, run: RunData, index: int, field: str = "density", limits: tupl
     ax.set_title(_map_title(run, frame, snap.time, snap.particle_count), fontsize="medium")
     return {"time": snap.time, "index": index, "particles": snap.particle_count, "field": field,
             "mode": frame.mode, "slice_z": frame.slice_position, "extent": image.extent,
-            "pixels": image.values.shape[::-1], "frozen_particles": frozen_count, "image": image}
+            "pixels": image.values.shape[::-1], "frozen_particles": frozen_count, "image": image,
+            "frozen_share": share}
 
 
 # --------------------------------------------------------------------------------------------------
@@ -557,6 +559,9 @@ class RadialSpec:
     solution: str
     valid_radius: Callable[[float], float | None] = dataclass_field(default=lambda t: None)
     """Radius beyond which the analytic solution does not apply at time t (Noh's open box), or None."""
+    breaks: Callable[[float], list[float]] = dataclass_field(default=lambda t: [])
+    """Radii where the solution jumps or kinks at time t (shocks, the Gresho bands, a star's
+    surface): the drawn line is sampled on both sides of each, so a peak is drawn at its height."""
 
 
 def _radial_velocity(snap: Snapshot, r: np.ndarray, unit: np.ndarray) -> np.ndarray:
@@ -596,9 +601,10 @@ def radial_spec(run: RunData) -> RadialSpec | None:
              RadialPanel("pressure", pressure_label, _scalar("pressure"), sample(2)),
              RadialPanel("radial_velocity", vr_label, _radial_velocity, sample(1))],
             f"Sedov-Taylor, d = {d}, gamma = {gamma:.4g}, E = {s.energy:g}, rho0 = {s.density:g} "
-            f"(xi0 = {solution.xi0:.5f})")
+            f"(xi0 = {solution.xi0:.5f})",
+            breaks=lambda t: [solution.shock_radius(t)] if t > 0 else [])
     if kind == "noh":
-        from .analysis.profiles import noh_solution
+        from .analysis.profiles import noh_shock_speed, noh_solution
 
         d = s.dimension
 
@@ -612,7 +618,8 @@ def radial_spec(run: RunData) -> RadialSpec | None:
              RadialPanel("pressure", pressure_label, _scalar("pressure"), sample(2))],
             f"Noh, d = {d}, gamma = {gamma:.4g}: post-shock {((gamma + 1) / (gamma - 1)) ** d:.4g}, "
             f"pre-shock (1 + t/r)^{d - 1}",
-            valid_radius=lambda t: s.extent - t if t < s.extent else 0.0)
+            valid_radius=lambda t: s.extent - t if t < s.extent else 0.0,
+            breaks=lambda t: [noh_shock_speed(gamma) * t])
     if kind == "gresho":
         from .analysis.profiles import gresho_azimuthal_velocity, gresho_pressure_profile
 
@@ -621,7 +628,7 @@ def radial_spec(run: RunData) -> RadialSpec | None:
             [RadialPanel("azimuthal_velocity", r"azimuthal velocity $v_\phi$", _azimuthal_velocity,
                          lambda r, t: gresho_azimuthal_velocity(r)),
              RadialPanel("pressure", pressure_label, _scalar("pressure"), lambda r, t: gresho_pressure_profile(r))],
-            "Gresho-Chan vortex (steady: the initial profile)")
+            "Gresho-Chan vortex (steady: the initial profile)", breaks=lambda t: [0.2, 0.4])
     from .analysis.self_gravity import LaneEmden1
 
     G = config.physics.gravity.G if config.physics.gravity is not None else 1.0
@@ -631,7 +638,8 @@ def radial_spec(run: RunData) -> RadialSpec | None:
         [RadialPanel("density", density_label, _scalar("density"), lambda r, t: star.density(r)),
          RadialPanel("pressure", pressure_label, _scalar("pressure"), lambda r, t: star.pressure(r)),
          RadialPanel("radial_velocity", vr_label, _radial_velocity, lambda r, t: np.zeros_like(r))],
-        f"Lane-Emden n = 1, M = {s.mass:g}, R = {s.radius:g}, G = {G:g} (K = {star.K:.4g})")
+        f"Lane-Emden n = 1, M = {s.mass:g}, R = {s.radius:g}, G = {G:g} (K = {star.K:.4g})",
+        breaks=lambda t: [s.radius])
 
 
 def _radial_bins(particle_count: int, dimension: int) -> int:
@@ -660,7 +668,11 @@ def radial_profiles(run: RunData, index: int, spec: RadialSpec | None = None) ->
     live = ~_frozen(snap)
     bins = _radial_bins(int(live.sum()), d)
     valid = spec.valid_radius(snap.time)
-    r_exact = np.linspace(spec.r_max * 1e-4, spec.r_max, 800)
+    r_exact = [np.linspace(spec.r_max * 1e-4, spec.r_max, 1000)]
+    for b in spec.breaks(snap.time):
+        if 0.0 < b < spec.r_max:
+            r_exact.append(b * np.array([1.0 - 1e-9, 1.0, 1.0 + 1e-9]))
+    r_exact = np.unique(np.concatenate(r_exact))
     inside = live & (r < spec.r_max) & (r < valid if valid is not None else True)
     panels = {}
     for panel in spec.panels:
@@ -692,7 +704,7 @@ def draw_radial_profiles(fig, run: RunData, index: int, limits: dict | None = No
     shown = live & (r <= data["r_max"])
     for ax, name in zip(axes, names):
         panel = data["panels"][name]
-        ax.plot(r[shown], panel["values"][shown], ".", ms=1.5, color="tab:blue", alpha=0.35, label="SPH particles",
+        ax.plot(r[shown], panel["values"][shown], ".", ms=2, color="tab:blue", alpha=0.45, label="SPH particles",
                 rasterized=True)
         (binned,) = ax.plot(panel["bin_r"], panel["bin_mean"], "-o", ms=2.5, lw=1.2, color="tab:orange",
                             label="binned mean")
