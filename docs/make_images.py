@@ -1,16 +1,27 @@
 """Regenerate the pictures under docs/images/ (shown in README.md).
 
-    python docs/make_images.py            # runs ~4 min on a CPU; needs matplotlib, and pvpython for the ParaView one
-    python docs/make_images.py rayleigh_taylor    # only the pictures named (sod, kelvin_helmholtz, rayleigh_taylor)
+    python docs/make_images.py            # ~10 min on a busy 2-core CPU; needs matplotlib, and pvpython for the ParaView one
+    python docs/make_images.py rayleigh_taylor sedov    # only the pictures named (names below)
 
-1. Sod, the full shipped config (`warp-sph run configs/sod.toml`): profiles at t = 0.2 over the
-   exact solution -> docs/images/sod_profiles.png
-2. Kelvin-Helmholtz at resolution 64 to t = 0.5: the density map -> docs/images/kh_density.png and
-   the conserved totals -> docs/images/kh_totals.png
-3. The same run in ParaView (benchmarks/paraview_screenshot.py: Point Gaussian, coloured by
-   density) -> docs/images/paraview_kh_density.png (skipped with a message without pvpython)
-4. Rayleigh-Taylor, the shipped config at resolution 96 to t = 5 (6144 particles, frozen walls
-   included; ~2.5 min on 2 CPU cores): the density map -> docs/images/rayleigh_taylor.png
+Run times measured on the shared 2-core development CPU (under load from other jobs): Sedov 3D 25 s,
+Sedov 2D 37 s, Noh 46 s, Gresho 4 s, polytrope 14 s, Rayleigh-Taylor 112 s, Kelvin-Helmholtz 244 s
+(the longest: 6234 particles to t = 1.5, to compare M(t) with the whole reference).
+
+* ``sod``: the full shipped config (`warp-sph run configs/sod.toml`): profiles at t = 0.2 over the
+  exact solution -> sod_profiles.png
+* ``kelvin_helmholtz``: resolution 64 to t = 1.5 (the end of McNally et al.'s Fig. 4): the density
+  map at t = 0.5 -> kh_density.png, the mode amplitude M(t) of every snapshot against the reference
+  -> kh_mode.png, the conserved totals -> kh_totals.png; the same run at t = 0.5 in ParaView
+  (benchmarks/paraview_screenshot.py: Point Gaussian, coloured by density) ->
+  paraview_kh_density.png (skipped with a message without pvpython)
+* ``sedov``: 3D at resolution 24 to t = 0.03: the density slice through the centre ->
+  sedov3d_slice.png and the radial profiles -> sedov3d_radial.png; 2D at resolution 64 to t = 0.1:
+  the radial profiles -> sedov2d_radial.png
+* ``noh``: 2D at 40 particles per unit length to t = 0.6: radial profiles -> noh_radial.png
+* ``gresho``: resolution 32 to t = 1: v_phi(r) and P(r) -> gresho_radial.png
+* ``polytrope``: the shipped config (2144 particles) to t = 2: radial profiles -> polytrope_radial.png
+* ``rayleigh_taylor``: the shipped config at resolution 64 to t = 5 (frozen walls hatched): the
+  density map -> rayleigh_taylor.png
 
 Runs go to runs/docs/ (git-ignored). PNGs are reduced to a 256-colour palette to stay small.
 """
@@ -20,12 +31,14 @@ from __future__ import annotations
 import shutil
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parent.parent
 IMAGES = REPO / "docs" / "images"
 RUNS = REPO / "runs" / "docs"
 DPI = 90
+NAMES = ("sod", "kelvin_helmholtz", "sedov", "noh", "gresho", "polytrope", "rayleigh_taylor")
 
 
 def _shrink(path: Path) -> None:
@@ -37,6 +50,11 @@ def _shrink(path: Path) -> None:
     print(f"{path.relative_to(REPO)}: {path.stat().st_size / 1024:.0f} kB")
 
 
+def _save(fig, name: str) -> None:
+    fig.savefig(IMAGES / name, dpi=DPI)
+    _shrink(IMAGES / name)
+
+
 def _run(config: str, name: str, *overrides: str) -> Path:
     from warp_sph.cli import main
 
@@ -44,49 +62,67 @@ def _run(config: str, name: str, *overrides: str) -> Path:
     argv = ["run", str(REPO / "configs" / config), "--out", str(out), "--overwrite", "--quiet"]
     for item in overrides:
         argv += ["--set", item]
+    start = time.perf_counter()
     if main(argv) != 0:
         raise SystemExit(f"warp-sph {' '.join(argv)} failed")
+    print(f"{name}: run took {time.perf_counter() - start:.0f} s")
     return out
+
+
+def _index_at(run, t: float) -> int:
+    return min(range(len(run.times)), key=lambda i: abs(run.times[i] - t))
 
 
 def main(names=()) -> int:
     sys.path.insert(0, str(REPO))
-    from warp_sph.plot import map_figure, profile_figure, totals_figure
+    from warp_sph.plot import kh_mode_figure, load_run, map_figure, profile_figure, radial_figure, totals_figure
 
-    wanted = set(names) or {"sod", "kelvin_helmholtz", "rayleigh_taylor"}
+    unknown = set(names) - set(NAMES)
+    if unknown:
+        raise SystemExit(f"unknown picture set(s) {sorted(unknown)}: choose from {', '.join(NAMES)}")
+    wanted = set(names) or set(NAMES)
     IMAGES.mkdir(parents=True, exist_ok=True)
     if "sod" in wanted:
         sod = _run("sod.toml", "sod")
-        profile_figure(sod, -1).savefig(IMAGES / "sod_profiles.png", dpi=DPI)
-        _shrink(IMAGES / "sod_profiles.png")
+        _save(profile_figure(sod, -1), "sod_profiles.png")
+
+    if "sedov" in wanted:
+        sedov3 = load_run(_run("sedov_3d.toml", "sedov_3d", "scene.resolution=24", "time.t_end=0.03"))
+        _save(map_figure(sedov3, -1, "density"), "sedov3d_slice.png")
+        _save(radial_figure(sedov3, -1), "sedov3d_radial.png")
+        sedov2 = _run("sedov_2d.toml", "sedov_2d", "scene.resolution=64")
+        _save(radial_figure(sedov2, -1), "sedov2d_radial.png")
+
+    if "noh" in wanted:
+        noh = _run("noh_2d.toml", "noh_2d", "scene.resolution=40")
+        _save(radial_figure(noh, -1), "noh_radial.png")
+
+    if "gresho" in wanted:
+        gresho = _run("gresho.toml", "gresho", "scene.resolution=32")
+        _save(radial_figure(gresho, -1), "gresho_radial.png")
+
+    if "polytrope" in wanted:
+        star = _run("polytrope.toml", "polytrope", "time.t_end=2.0")
+        _save(radial_figure(star, -1), "polytrope_radial.png")
 
     if "rayleigh_taylor" in wanted:
-        from matplotlib.figure import Figure
-
-        from warp_sph.plot import draw_map, load_run
-
-        rt = load_run(_run("rayleigh_taylor.toml", "rayleigh_taylor", "scene.resolution=96", "output.interval=0.5"))
-        # A figure of the column's aspect (the default map size suits square boxes).
-        fig = Figure(figsize=(4.0, 6.4), layout="constrained")
-        draw_map(fig, rt, len(rt.entries) - 1, "density")
-        fig.savefig(IMAGES / "rayleigh_taylor.png", dpi=DPI)
-        _shrink(IMAGES / "rayleigh_taylor.png")
+        rt = _run("rayleigh_taylor.toml", "rayleigh_taylor", "scene.resolution=64", "output.interval=0.5")
+        _save(map_figure(rt, -1, "density"), "rayleigh_taylor.png")
 
     if "kelvin_helmholtz" not in wanted:
         return 0
-    kh = _run("kelvin_helmholtz.toml", "kelvin_helmholtz", "scene.resolution=64", "time.t_end=0.5",
-              "output.interval=0.05")
-    map_figure(kh, -1, "density").savefig(IMAGES / "kh_density.png", dpi=DPI)
-    _shrink(IMAGES / "kh_density.png")
-    totals_figure(kh).savefig(IMAGES / "kh_totals.png", dpi=DPI)
-    _shrink(IMAGES / "kh_totals.png")
+    kh = load_run(_run("kelvin_helmholtz.toml", "kelvin_helmholtz", "scene.resolution=64", "time.t_end=1.5",
+                       "output.interval=0.05"))
+    _save(map_figure(kh, _index_at(kh, 0.5), "density"), "kh_density.png")
+    _save(kh_mode_figure(kh), "kh_mode.png")
+    _save(totals_figure(kh), "kh_totals.png")
 
     if shutil.which("pvpython") is None:
         print("pvpython not found: docs/images/paraview_kh_density.png not regenerated", file=sys.stderr)
         return 0
     shot = IMAGES / "paraview_kh_density.png"
-    subprocess.run([sys.executable, str(REPO / "benchmarks" / "paraview_screenshot.py"), str(kh), str(shot),
-                    "--size", "720x540"], check=True)
+    subprocess.run([sys.executable, str(REPO / "benchmarks" / "paraview_screenshot.py"), str(kh.path), str(shot),
+                    "--size", "720x540", "--time", "0.5"], check=True)
     _shrink(shot)
     return 0
 

@@ -218,17 +218,21 @@ def test_run_directory_overwrite_keeps_user_files(tmp_path):
     rd.append_totals({"time": 0.0, "mass": 1.0})
     (run / "notes.txt").write_text("mine")
     (run / "plots").mkdir()
-    (run / "plots" / "fig.png").write_bytes(b"png")
+    (run / "plots" / "density_00000.png").write_bytes(b"png")  # `warp-sph plot` pictures of the old run
+    (run / "plots" / "density.gif").write_bytes(b"gif")
+    (run / "plots" / "caption.md").write_text("mine in plots/")
     (run / "snapshots" / "keep.txt").write_text("mine too")
 
     rd2 = RunDirectory(run, overwrite=True)
     remaining = sorted(str(p.relative_to(run)) for p in run.rglob("*"))
-    assert remaining == ["notes.txt", "plots", "plots/fig.png", "snapshots", "snapshots/keep.txt"]
+    assert remaining == ["notes.txt", "plots", "plots/caption.md", "snapshots", "snapshots/keep.txt"]
     assert rd2.pvd.entries() == []
 
     (run / "snapshots" / "keep.txt").unlink()
+    (run / "plots" / "caption.md").unlink()
     RunDirectory(run, overwrite=True)
-    assert not (run / "snapshots").exists()  # emptied snapshots/ folder is removed
+    assert not (run / "snapshots").exists()  # emptied snapshots/ and plots/ folders are removed
+    assert not (run / "plots").exists()
 
 
 def test_run_directory_snapshots_and_pvd_reader(tmp_path):

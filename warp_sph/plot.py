@@ -789,7 +789,7 @@ def draw_kh_mode(fig, run: RunData, series: tuple[np.ndarray, np.ndarray] | None
     ax.set_ylabel(f"mode amplitude M ({UNITS})")
     ax.grid(alpha=0.3, which="both")
     ax.legend(loc="upper left", fontsize="small")
-    ax.set_title(f"{run.name}: Kelvin-Helmholtz mode amplitude (McNally, Lyra & Passy 2012)", fontsize="medium")
+    ax.set_title(f"{run.name}: Kelvin-Helmholtz mode amplitude M(t)", fontsize="medium")
     return {"times": times, "amplitudes": amplitudes, "reference": KH_REFERENCE, "standard_setup": standard}
 
 
