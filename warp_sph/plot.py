@@ -43,6 +43,7 @@ default device (the CPU without a GPU).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 from dataclasses import dataclass, field as dataclass_field
@@ -436,9 +437,22 @@ def map_frame(run: RunData, indices: list[int], mode: str = "slice") -> MapFrame
     return MapFrame(tuple(extent), periodic, mode, axes, 2, float(slice_position), period)
 
 
+@dataclass
+class RenderedSnapshot:
+    """One snapshot's map: ``image`` (a :class:`warp_sph.analysis.render.RenderedMap` of the field),
+    ``frozen_share`` (the frozen particles' fraction of sum V W per pixel, None without frozen
+    particles) and what the title needs, so that drawing does not read the snapshot again."""
+
+    image: Any
+    frozen_share: Any | None
+    time: float
+    particles: int
+    frozen_particles: int
+
+
 def render_snapshot(run: RunData, snap: Snapshot, field: str, frame: MapFrame, pixels=DEFAULT_PIXELS,
-                    normalise: bool | None = None, device=None):
-    """(the field's RenderedMap, the frozen particles' share of the interpolant or None)."""
+                    normalise: bool | None = None, device=None) -> RenderedSnapshot:
+    """Render ``field`` of ``snap`` in ``frame`` (normalised unless it is the density)."""
     from .analysis.render import render
 
     values = field_values(snap.fields, field, run.dimension)
@@ -452,7 +466,7 @@ def render_snapshot(run: RunData, snap: Snapshot, field: str, frame: MapFrame, p
     share = None
     if frozen.any():
         share = render(particles[0], frozen.astype(np.float64), *particles[1:], normalise=True, **common)
-    return image, share
+    return RenderedSnapshot(image, share, snap.time, snap.particle_count, int(frozen.sum()))
 
 
 def _map_title(run: RunData, frame: MapFrame, time: float, particles: int) -> str:
@@ -487,7 +501,7 @@ def draw_map(fig, run: RunData, index: int, field: str = "density", limits: tupl
     """A map of ``field`` (2D; 3D: the slice through the middle of the box, or with ``mode="column"``
     the column integral along z) of snapshot ``index``, rendered by SPH interpolation.
 
-    ``rendered`` = (image, frozen share) from :func:`render_snapshot` skips the rendering. The
+    ``rendered`` (a :class:`RenderedSnapshot`) skips reading and rendering the snapshot. The
     frozen particles' region (where they hold at least half of the interpolant) is hatched.
     Returns ``{"time", "index", "particles", "field", "mode", "slice_z", "extent", "pixels",
     "frozen_particles", "image", "frozen_share"}`` (image: the :class:`RenderedMap`; frozen_share
@@ -495,10 +509,10 @@ def draw_map(fig, run: RunData, index: int, field: str = "density", limits: tupl
     """
     fig.clf()
     ax = fig.add_subplot()
-    snap = run.snapshot(index)
     frame = frame or map_frame(run, [index], mode)
-    image, share = rendered if rendered is not None else render_snapshot(run, snap, field, frame, pixels,
-                                                                          device=device)
+    if rendered is None:
+        rendered = render_snapshot(run, run.snapshot(index), field, frame, pixels, device=device)
+    image, share = rendered.image, rendered.frozen_share
     vmin, vmax = limits if limits is not None else (None, None)
     import matplotlib
 
@@ -506,7 +520,7 @@ def draw_map(fig, run: RunData, index: int, field: str = "density", limits: tupl
     shown = ax.imshow(image.values, origin="lower", extent=image.extent, cmap=cmap, vmin=vmin, vmax=vmax,
                       interpolation="nearest", aspect="equal")
     shown.set_gid("map")
-    frozen_count = int(_frozen(snap).sum())
+    frozen_count = rendered.frozen_particles
     if share is not None:
         from matplotlib.patches import Patch
 
@@ -526,8 +540,8 @@ def draw_map(fig, run: RunData, index: int, field: str = "density", limits: tupl
     ax.set_xlabel(names[image.axes[0]])
     ax.set_ylabel(names[image.axes[1]])
     fig.colorbar(shown, ax=ax, label=_map_label(field, frame, run.dimension, image.normalised), shrink=0.9)
-    ax.set_title(_map_title(run, frame, snap.time, snap.particle_count), fontsize="medium")
-    return {"time": snap.time, "index": index, "particles": snap.particle_count, "field": field,
+    ax.set_title(_map_title(run, frame, rendered.time, rendered.particles), fontsize="medium")
+    return {"time": rendered.time, "index": index, "particles": rendered.particles, "field": field,
             "mode": frame.mode, "slice_z": frame.slice_position, "extent": image.extent,
             "pixels": image.values.shape[::-1], "frozen_particles": frozen_count, "image": image,
             "frozen_share": share}
@@ -1000,13 +1014,16 @@ def plot_run(
     else:
         frame = map_frame(run, indices, map_mode)
         stem = field if frame.mode == "map" else f"{field}_{frame.mode}"
-        # Rendered first (float32 copies kept: ~1 MB a frame at 512^2) so the colour scale spans them all.
+        # Rendered first so that the colour scale spans every frame; float32 copies are kept
+        # (2 MB a frame at 512^2) rather than reading and rendering each snapshot twice.
         rendered = {}
         colour: dict = {}
         for i in indices:
-            image, share = render_snapshot(run, run.snapshot(i), field, frame, pixels, device=device)
-            _merge_limits(colour, "map", image.values)
-            rendered[i] = (image, share)
+            r = render_snapshot(run, run.snapshot(i), field, frame, pixels, device=device)
+            _merge_limits(colour, "map", r.image.values)
+            r.image = dataclasses.replace(r.image, values=r.image.values.astype(np.float32),
+                                          weights=r.image.weights.astype(np.float32))
+            rendered[i] = r
         limits = colour.get("map")
         fig = Figure(figsize=map_size(frame.extent), layout="constrained")
 
