@@ -36,7 +36,6 @@ costs seconds each. The pixel sums are float64.
 from __future__ import annotations
 
 import functools
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -44,7 +43,7 @@ import warp as wp
 
 from ..smoothing import get_smoothing_kernel
 
-__all__ = ["RenderedMap", "column_kernel_table", "kernel_table", "render"]
+__all__ = ["RenderedMap", "column_kernel_table", "kernel_table", "periodic_frame", "render"]
 
 MODES = ("map", "slice", "column")
 TABLE_INTERVALS = 4096
@@ -363,9 +362,3 @@ def periodic_frame(domain, axes) -> tuple[list[tuple[float, float] | None], tupl
         flags.append(periodic)
     return limits, (flags[0], flags[1])
 
-
-def column_normalisation(kernel_name: str) -> float:
-    """2 pi int_0^support F(q) q dq (1 for a normalised 3D kernel): a check of the column table."""
-    table, support = column_kernel_table(kernel_name)
-    q = np.linspace(0.0, support, len(table))
-    return float(np.trapezoid(2.0 * math.pi * table * q, q) if hasattr(np, "trapezoid") else np.trapz(2.0 * math.pi * table * q, q))
