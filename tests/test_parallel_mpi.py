@@ -1,0 +1,75 @@
+"""The parallel layer on 1, 2 and 4 MPI ranks (CPU): halos and migration against an O(N^2)
+neighbour list in 1D/2D/3D (periodic, open, mixed axes, particles hugging periodic faces), domains
+that are or become empty, rebalancing, cost weights, the device halo exchange, the collectives and
+parallel snapshots read back with VTK. The cases live in tests/mpi_cases.py; each rank count is one
+`mpiexec` launch (one plain process for 1 rank: the serial stand-in communicator)."""
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from conftest import REPO
+
+CASES = REPO / "tests" / "mpi_cases.py"
+NAMES = ["collectives", "halo_pairs", "morton_curve", "periodic_wrap", "empty_domains", "rebalance", "cost_weights",
+         "device_exchange", "parallel_snapshot"]
+
+
+def mpiexec() -> str | None:
+    beside = Path(sys.executable).parent / "mpiexec"
+    return str(beside) if beside.is_file() else shutil.which("mpiexec")
+
+
+def launch_environment(ranks: int) -> dict:
+    env = dict(os.environ)
+    if ranks > (os.cpu_count() or 1):
+        # Oversubscribed (4 ranks on CI's 2 cores): MPICH's busy polling otherwise makes every
+        # collective wait for the scheduler (2 ms against 0.35 ms per allreduce, measured).
+        env.setdefault("MPIR_CVAR_ENABLE_HEAVY_YIELD", "1")
+        env.setdefault("MPIR_CVAR_POLLS_BEFORE_YIELD", "10")
+    return env
+
+
+def run_cases(ranks: int, out: Path, timeout: float = 240.0) -> dict:
+    command = [sys.executable, str(CASES), str(out)]
+    if ranks > 1:
+        launcher = mpiexec()
+        if launcher is None:
+            pytest.skip("no mpiexec: pip install -e \".[test]\" brings the mpich wheel")
+        command = [launcher, "-n", str(ranks)] + command
+    try:
+        result = subprocess.run(command, capture_output=True, text=True, timeout=timeout, env=launch_environment(ranks),
+                                cwd=REPO)
+    except subprocess.TimeoutExpired as exc:
+        pytest.fail(f"{ranks} ranks: no result after {timeout} s (a rank waits in a collective?):\n"
+                    f"{(exc.stderr or b'')[-4000:]}")
+    if result.returncode != 0 or not out.is_file():
+        pytest.fail(f"{ranks} ranks: exit code {result.returncode}\n{result.stdout[-2000:]}\n{result.stderr[-4000:]}")
+    return json.loads(out.read_text())
+
+
+@pytest.fixture(scope="module", params=[1, 2, 4], ids=lambda p: f"{p}ranks")
+def outcome(request, tmp_path_factory):
+    ranks = request.param
+    if ranks > 1:
+        pytest.importorskip("mpi4py", reason="mpi4py is not installed: pip install -e \".[test]\" (or \".[mpi]\")")
+    return run_cases(ranks, tmp_path_factory.mktemp(f"mpi{ranks}") / "results.json")
+
+
+def test_ranks_and_communicator(outcome, request):
+    ranks = request.node.callspec.params["outcome"]
+    assert outcome["size"] == ranks
+    # One process never imports mpi4py: the serial stand-in serves it.
+    assert outcome["mpi"] is (ranks > 1)
+    assert sorted(outcome["results"]) == sorted(NAMES)
+
+
+@pytest.mark.parametrize("case", NAMES)
+def test_case(outcome, case):
+    failures = outcome["results"][case]
+    assert not failures, "\n".join(failures)
