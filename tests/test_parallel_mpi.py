@@ -5,8 +5,6 @@ parallel snapshots read back with VTK. The cases live in tests/mpi_cases.py; eac
 `mpiexec` launch (one plain process for 1 rank: the serial stand-in communicator)."""
 
 import json
-import os
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -14,25 +12,11 @@ from pathlib import Path
 import pytest
 
 from conftest import REPO
+from mpi_launch import launch_environment, mpiexec
 
 CASES = REPO / "tests" / "mpi_cases.py"
 NAMES = ["collectives", "halo_pairs", "morton_curve", "periodic_wrap", "empty_domains", "rebalance", "cost_weights",
          "device_exchange", "parallel_snapshot"]
-
-
-def mpiexec() -> str | None:
-    beside = Path(sys.executable).parent / "mpiexec"
-    return str(beside) if beside.is_file() else shutil.which("mpiexec")
-
-
-def launch_environment(ranks: int) -> dict:
-    env = dict(os.environ)
-    if ranks > (os.cpu_count() or 1):
-        # Oversubscribed (4 ranks on CI's 2 cores): MPICH's busy polling otherwise makes every
-        # collective wait for the scheduler (2 ms against 0.35 ms per allreduce, measured).
-        env.setdefault("MPIR_CVAR_ENABLE_HEAVY_YIELD", "1")
-        env.setdefault("MPIR_CVAR_POLLS_BEFORE_YIELD", "10")
-    return env
 
 
 def run_cases(ranks: int, out: Path, timeout: float = 240.0) -> dict:
