@@ -237,7 +237,6 @@ def case_rebalance(comm) -> list[str]:
         truth = {"position": squeeze, "mass": m, "velocity": v, "particle_id": ids}
         mine = owned["particle_id"]
         moved = {"position": squeeze[mine], "mass": owned["mass"], "velocity": owned["velocity"], "particle_id": mine}
-        before = imbalance(comm, len(mine)) if comm.size > 1 else 1.0
         owned = migrate(comm, decomposition, moved)
         crowded = imbalance(comm, len(owned["particle_id"]))
         if comm.size > 1 and not crowded > 1.1:
@@ -255,7 +254,6 @@ def case_rebalance(comm) -> list[str]:
         ghosts = exchange_host(comm, plan, owned, ["position", "particle_id"])
         check_pairs(comm, domain, owned, ghosts, brute_force_pairs(domain, squeeze, radius), radius, failures,
                     f"{d}D rebalanced")
-        del before
     return failures
 
 
@@ -274,8 +272,8 @@ def case_cost_weights(comm) -> list[str]:
     if loads.max() > limit:
         failures.append(f"weighted loads {loads.tolist()} exceed mean + one cell = {limit}")
     counts = np.array(comm.allgather(len(owned["particle_id"])))
-    if comm.size > 1 and counts[0] >= counts[-1] and np.all(x[owned["particle_id"], 0] < 0.5) and comm.rank == 0:
-        pass
+    if comm.size > 1 and counts.max() - counts.min() < 0.2 * counts.mean():
+        failures.append(f"weighted: counts {counts.tolist()} are balanced as if the weights were ignored")
     return failures
 
 

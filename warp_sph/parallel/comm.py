@@ -15,9 +15,8 @@ GPU buffers: mpi4py accepts any object with `__cuda_array_interface__` (a CUDA `
 a message buffer. With a CUDA-aware MPI library the transfer then goes device to device (NVLink,
 GPUDirect RDMA); without one the buffer must be staged through host memory, best page-locked
 (`wp.empty(..., device="cpu", pinned=True)`), because MPI would read a device pointer as a host one.
-`MPIComm.cuda_aware` reports what the library says (MPIX_Query_cuda_support through mpi4py when the
-implementation exposes it, else the environment override WARP_SPH_CUDA_AWARE_MPI=0/1); callers pick
-the staging path from it (see `records.DeviceRecords`).
+`MPIComm.cuda_aware` reports what the library says (WARP_SPH_CUDA_AWARE_MPI=0/1 overrides it);
+callers pick the staging path from it (see `records.DeviceRecords`).
 
 Device selection: each rank takes `cuda:<node-local rank mod GPUs>` when CUDA devices are visible,
 the CPU otherwise. The node-local rank comes from splitting the world by shared memory
@@ -141,9 +140,9 @@ class MPIComm:
 
     def allreduce(self, value, op: str = "sum"):
         """Element-wise reduction of a number or a numpy array over all ranks."""
-        if np.isscalar(value) or np.ndim(value) == 0:
-            return type(value)(self.comm.allreduce(value, op=self._op(op))) if not isinstance(
-                value, np.generic) else self.comm.allreduce(value.item(), op=self._op(op))
+        if np.ndim(value) == 0:
+            # Python numbers travel as pickles; fine for the few scalars a step reduces.
+            return self.comm.allreduce(value.item() if isinstance(value, np.generic) else value, op=self._op(op))
         array = np.ascontiguousarray(value)
         out = np.empty_like(array)
         self.comm.Allreduce(array, out, op=self._op(op))
@@ -241,15 +240,29 @@ def install_abort_on_exception(comm):
 
 
 def _query_cuda_aware(MPI) -> bool:
+    """Whether the MPI library takes CUDA device buffers: WARP_SPH_CUDA_AWARE_MPI=0/1 if set, else the
+    library's own answer (Open MPI: MPIX_Query_cuda_support; MPICH >= 4: MPIX_GPU_query_support),
+    looked up in the already loaded libmpi (mpi4py 4.1 does not wrap either), else False."""
     override = os.environ.get("WARP_SPH_CUDA_AWARE_MPI")
     if override in ("0", "1"):
         return override == "1"
     query = getattr(MPI, "Query_cuda_support", None)
     if query is not None:
+        return bool(query())
+    import ctypes
+
+    no_load = getattr(os, "RTLD_NOLOAD", 4)
+    for name in ("libmpi.so.12", "libmpi.so.40", "libmpi.so", "libmpi_abi.so.1"):
         try:
-            return bool(query())
-        except Exception:  # an implementation without the MPIX extension
-            return False
+            lib = ctypes.CDLL(name, mode=no_load | getattr(os, "RTLD_GLOBAL", 0))
+        except OSError:
+            continue
+        if hasattr(lib, "MPIX_Query_cuda_support"):
+            return bool(lib.MPIX_Query_cuda_support())
+        if hasattr(lib, "MPIX_GPU_query_support"):
+            supported = ctypes.c_int(0)
+            cuda = 0  # MPIX_GPU_SUPPORT_CUDA
+            return lib.MPIX_GPU_query_support(ctypes.c_int(cuda), ctypes.byref(supported)) == 0 and bool(supported.value)
     return False
 
 

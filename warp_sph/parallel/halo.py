@@ -80,66 +80,63 @@ class HaloPlan:
 def halo_destinations(decomposition: Decomposition, positions: np.ndarray, radius: float,
                       own_rank: int) -> tuple[np.ndarray, np.ndarray]:
     """(particle index, destination rank) for every owned particle and every other rank with a cell
-    within `radius` of it; unique pairs, sorted by destination then index."""
+    within `radius` of it; unique pairs, sorted by destination then index.
+
+    Two levels, so that the cost follows the domain's surface, not its volume: first, for each
+    occupied cell, the stencil cells (2k + 1 per axis, k = ceil(radius / width)) that belong to
+    another rank (curve keys and ranks of cells only); then, for the particles of those cells only,
+    the exact distance from the particle to each such foreign cell."""
     grid = decomposition.grid
     d = grid.dimension
     x = np.asarray(positions, dtype=np.float64).reshape(-1, d)
     n = len(x)
+    empty = np.zeros(0, dtype=np.int64)
     if n == 0 or decomposition.size == 1:
-        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+        return empty, empty
     if not radius > 0.0:
         raise ValueError(f"halo radius = {radius}: must be > 0")
     cells = grid.cell_coordinates(x)
-    # Per axis: the offsets o whose cell (c + o) can lie within the radius, and the gap from x to it.
-    reach = [int(np.ceil(radius / grid.width[a])) for a in range(d)]
-    gaps_by_axis = []
-    for a in range(d):
-        lower = grid.lower[a] + cells[:, a] * grid.width[a]
-        options = {}
-        for o in range(-reach[a], reach[a] + 1):
-            if o == 0:
-                gap = np.zeros(n)
-            elif o > 0:
-                gap = lower + o * grid.width[a] - x[:, a]
-            else:
-                gap = x[:, a] - (lower + (o + 1) * grid.width[a])
-            neighbour = cells[:, a] + o
-            if grid.periodic[a]:
-                valid = np.ones(n, dtype=bool)
-                neighbour = np.mod(neighbour, grid.counts[a])
-            else:
-                valid = (neighbour >= 0) & (neighbour < grid.counts[a])
-            options[o] = (np.maximum(gap, 0.0), neighbour, valid)
-        gaps_by_axis.append(options)
-    radius2 = radius * radius
-    index_parts, cell_parts = [], []
-    for offset in itertools.product(*(range(-r, r + 1) for r in reach)):
-        if all(o == 0 for o in offset):
-            continue  # the particle's own cell: its own rank
-        gap2 = np.zeros(n)
-        valid = np.ones(n, dtype=bool)
-        for a, o in enumerate(offset):
-            gap, _, ok = gaps_by_axis[a][o]
-            gap2 += gap * gap
-            valid &= ok
-        hit = np.flatnonzero(valid & (gap2 < radius2))
-        if len(hit) == 0:
-            continue
-        neighbour = np.stack([gaps_by_axis[a][o][1][hit] for a, o in enumerate(offset)], axis=1)
-        index_parts.append(hit)
-        cell_parts.append(neighbour)
-    if not index_parts:
-        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
-    index = np.concatenate(index_parts)
-    neighbour_cells = np.concatenate(cell_parts)
-    # Ranks of the distinct cells only: far fewer than the (particle, cell) pairs.
-    linear = np.zeros(len(neighbour_cells), dtype=np.int64)
+    linear = np.zeros(n, dtype=np.int64)
     for a in range(d - 1, -1, -1):
-        linear = linear * grid.counts[a] + neighbour_cells[:, a]
-    unique_cells, first, inverse = np.unique(linear, return_index=True, return_inverse=True)
-    ranks = decomposition.rank_of_cells(neighbour_cells[first])[inverse.reshape(-1)]
-    other = ranks != own_rank
-    code = np.unique(ranks[other] * np.int64(n) + index[other])
+        linear = linear * grid.counts[a] + cells[:, a]
+    unique_linear, first, particle_cell = np.unique(linear, return_index=True, return_inverse=True)
+    particle_cell = particle_cell.reshape(-1)
+    occupied = cells[first]  # (M, d) cell coordinates of the occupied cells
+    reach = [int(np.ceil(radius / grid.width[a])) for a in range(d)]
+    offsets = np.array([o for o in itertools.product(*(range(-r, r + 1) for r in reach)) if any(o)], dtype=np.int64)
+    # Stencil cells of every occupied cell: (M, S, d), wrapped on periodic axes, invalid beyond open edges.
+    neighbours = occupied[:, None, :] + offsets[None, :, :]
+    valid = np.ones(neighbours.shape[:2], dtype=bool)
+    for a in range(d):
+        if grid.periodic[a]:
+            neighbours[..., a] = np.mod(neighbours[..., a], grid.counts[a])
+        else:
+            valid &= (neighbours[..., a] >= 0) & (neighbours[..., a] < grid.counts[a])
+    cell_index, stencil_index = np.nonzero(valid)
+    ranks = decomposition.rank_of_cells(neighbours[cell_index, stencil_index])
+    foreign = ranks != own_rank
+    cell_index, stencil_index, ranks = cell_index[foreign], stencil_index[foreign], ranks[foreign]
+    if len(cell_index) == 0:
+        return empty, empty
+    # Particles of the boundary cells, paired with each foreign stencil cell of their cell.
+    by_cell = np.argsort(particle_cell, kind="stable")
+    cell_start = np.searchsorted(particle_cell[by_cell], np.arange(len(occupied) + 1))
+    per_cell = cell_start[cell_index + 1] - cell_start[cell_index]
+    pair_cell = np.repeat(np.arange(len(cell_index)), per_cell)
+    within = np.arange(len(pair_cell)) - np.repeat(np.cumsum(per_cell) - per_cell, per_cell)
+    particle = by_cell[cell_start[cell_index[pair_cell]] + within]
+    offset = offsets[stencil_index[pair_cell]]
+    own_cell = cells[particle]
+    gap2 = np.zeros(len(particle))
+    for a in range(d):
+        lower = grid.lower[a] + (own_cell[:, a] + offset[:, a]) * grid.width[a]
+        o = offset[:, a]
+        # Distance along the axis from x to the stencil cell's interval (unwrapped: its periodic image
+        # next to the particle's own cell).
+        gap = np.where(o > 0, lower - x[particle, a], np.where(o < 0, x[particle, a] - (lower + grid.width[a]), 0.0))
+        gap2 += np.maximum(gap, 0.0) ** 2
+    hit = gap2 < radius * radius
+    code = np.unique(ranks[pair_cell[hit]] * np.int64(n) + particle[hit])
     return code % n, code // n
 
 

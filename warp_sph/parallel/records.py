@@ -161,8 +161,7 @@ class DeviceRecords:
 
     def records(self, count: int) -> np.ndarray:
         """The first `count` records as a numpy structured array (a copy when the buffer is on a GPU)."""
-        data = self.buffer.numpy() if self.device.is_cpu else self.buffer.numpy()
-        return data[: int(count) * self.layout.itemsize].view(self.layout.dtype)
+        return self.buffer.numpy()[: int(count) * self.layout.itemsize].view(self.layout.dtype)
 
 
 @functools.cache
