@@ -21,11 +21,9 @@ import numpy as np
 from .decomposition import Decomposition
 from .records import RecordLayout, pack
 
-__all__ = ["migrate", "owner_ranks"]
+__all__ = ["migrate"]
 
-
-def owner_ranks(decomposition: Decomposition, positions: np.ndarray) -> np.ndarray:
-    return decomposition.rank_of(positions)
+KEY = "_curve_key"
 
 
 def migrate(comm, decomposition: Decomposition, arrays: Mapping[str, np.ndarray], names: Sequence[str] | None = None,
@@ -39,13 +37,16 @@ def migrate(comm, decomposition: Decomposition, arrays: Mapping[str, np.ndarray]
     names = tuple(arrays) if names is None else tuple(names)
     if position not in names:
         raise ValueError(f"migration needs the {position!r} field among the fields it moves: got {names}")
-    layout = RecordLayout.from_arrays(arrays, names)
+    if KEY in names:
+        raise ValueError(f"{KEY!r} is the migration's own field; rename the array")
     x = np.asarray(arrays[position])
-    destination = owner_ranks(decomposition, x)
+    keys = decomposition.keys_of(x)
+    # The curve key travels with the particle (8 bytes), so the receiver sorts without recomputing it.
+    layout = RecordLayout.from_arrays({**arrays, KEY: keys}, names + (KEY,))
+    destination = decomposition.rank_of_keys(keys)
     order = np.argsort(destination, kind="stable")
     counts = np.bincount(destination, minlength=comm.size).astype(np.int64)
-    records = comm.alltoallv(pack(layout, arrays, order), counts)
+    records = comm.alltoallv(pack(layout, {**arrays, KEY: keys}, order), counts)
     if order_by is not None and len(records):
-        keys = decomposition.keys_of(records[position])
-        records = records[np.lexsort((records[order_by], keys))]
+        records = records[np.lexsort((records[order_by], records[KEY]))]
     return {name: np.ascontiguousarray(records[name]) for name in names}
