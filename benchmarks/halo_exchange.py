@@ -19,7 +19,12 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from warp_sph.parallel import (  # noqa: E402
-    HaloExchanger, build_decomposition, build_halo_plan, exchange_host, migrate, world,
+    HaloExchanger,
+    build_decomposition,
+    build_halo_plan,
+    exchange_host,
+    migrate,
+    world,
 )
 from warp_sph.space import Domain  # noqa: E402
 
@@ -83,7 +88,8 @@ def main():
     for name, values in moved.items():
         full = np.zeros((capacity,) + values.shape[1:], dtype=values.dtype)
         full[: plan.owned_count] = values
-        dtype = vec if values.ndim == 2 else {np.dtype(np.float64): wp.float64, np.dtype(np.int32): wp.int32}[values.dtype]
+        scalars = {np.dtype(np.float64): wp.float64, np.dtype(np.int32): wp.int32}
+        dtype = vec if values.ndim == 2 else scalars[values.dtype]
         arrays[name] = wp.array(full, dtype=dtype, device="cpu")
     exchanger = HaloExchanger(comm, arrays, first, "cpu")
     exchanger.exchange(plan, arrays)  # compiles the gather kernels
@@ -104,7 +110,8 @@ def main():
         for label, seconds in rows:
             print(f"| {label} | {seconds * 1e3:.2f} ms |")
         print(f"ghosts per owned particle: Hilbert {ghosts.sum() / owned_counts.sum():.3f} "
-              f"(per rank {ghosts.tolist()}, peers {peers.tolist()}), Morton {morton_ghosts.sum() / owned_counts.sum():.3f}")
+              f"(per rank {ghosts.tolist()}, peers {peers.tolist()}), "
+              f"Morton {morton_ghosts.sum() / owned_counts.sum():.3f}")
 
 
 if __name__ == "__main__":

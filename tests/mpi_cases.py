@@ -5,12 +5,13 @@ Each case returns this rank's failures (strings); the harness gathers them, so a
 every rank alike and rank 0 writes {case: [failures]} to OUT.json. Every rank generates the same
 global particle set from a seed and keeps a non-spatial share of it (id mod P), so the reference
 (O(N^2) neighbour pairs, field values by particle_id) is known everywhere without communication.
+The reference pair search is warp_sph.neighbors.brute_force_pairs's, vectorised to integer codes
+(tests/test_parallel.py checks that the two agree).
 """
 
 from __future__ import annotations
 
 import json
-import math
 import sys
 import tempfile
 import time
@@ -21,9 +22,14 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from warp_sph.neighbors import brute_force_pairs  # noqa: E402
 from warp_sph.parallel import (  # noqa: E402
-    HaloExchanger, build_decomposition, build_halo_plan, exchange_host, imbalance, migrate, world,
+    HaloExchanger,
+    build_decomposition,
+    build_halo_plan,
+    exchange_host,
+    imbalance,
+    migrate,
+    world,
 )
 from warp_sph.space import Domain  # noqa: E402
 
@@ -75,30 +81,36 @@ def check_ownership(comm, decomposition, owned: dict, truth: dict, failures: lis
             failures.append(f"{label}: field {name} changed in migration on rank {comm.rank}")
 
 
-def check_pairs(comm, domain, owned: dict, ghosts: dict, truth_pairs: set, radius: float, failures: list, label: str):
-    """The pairs (i owned, j owned or ghost) within the radius equal the O(N^2) pairs of i, once each."""
-    ids = np.concatenate([owned["particle_id"], ghosts["particle_id"]])
+def pair_codes(domain, x: np.ndarray, ids: np.ndarray, radius: float, rows: int | None = None) -> np.ndarray:
+    """Codes id_i * 2^31 + id_j of the ordered pairs (i among the first `rows` points, j any, ids
+    different) closer than `radius` by the minimum image: the O(N^2) search of
+    warp_sph.neighbors.brute_force_pairs, as integers (one occurrence per pair found)."""
+    x = np.asarray(x, dtype=np.float64).reshape(len(ids), domain.dimension)
+    rows = len(ids) if rows is None else rows
+    d = domain.displacement_numpy(x[:rows, None, :], x[None, :, :])
+    a, b = np.nonzero(((d**2).sum(axis=-1) < radius * radius) & (ids[:rows, None] != ids[None, :]))
+    return ids[a].astype(np.int64) * (1 << 31) + ids[b]
+
+
+def check_pairs(comm, domain, owned: dict, ghosts: dict, truth: np.ndarray, radius: float, failures: list, label: str):
+    """The pairs (i owned, j owned or ghost) within the radius equal the O(N^2) pairs of i, once each.
+
+    truth: pair_codes of all particles (ids = indices)."""
+    ids = np.concatenate([owned["particle_id"], ghosts["particle_id"]]).astype(np.int64)
     x = np.concatenate([owned["position"], ghosts["position"]]).reshape(len(ids), domain.dimension)
-    if len(np.unique(ids)) != len(ids):
-        failures.append(f"{label}: rank {comm.rank} holds a particle twice among {len(owned['particle_id'])} owned "
-                        f"and {len(ghosts['particle_id'])} ghosts")
-    found = {}
     n_owned = len(owned["particle_id"])
-    if n_owned and len(ids):
-        d = domain.displacement_numpy(x[:n_owned, None, :], x[None, :, :])
-        r = np.sqrt((d**2).sum(axis=-1))
-        for a, b in zip(*np.nonzero(r < radius)):
-            if ids[a] != ids[b]:
-                key = (int(ids[a]), int(ids[b]))
-                found[key] = found.get(key, 0) + 1
-    mine = set(owned["particle_id"].tolist())
-    expected = {p for p in truth_pairs if p[0] in mine}
-    twice = [p for p, c in found.items() if c > 1]
-    missing = expected - set(found)
-    extra = set(found) - expected
-    if missing or extra or twice:
-        failures.append(f"{label}: rank {comm.rank}: {len(missing)} pairs missing (e.g. {sorted(missing)[:3]}), "
-                        f"{len(extra)} extra, {len(twice)} found twice, of {len(expected)}")
+    if len(np.unique(ids)) != len(ids):
+        failures.append(f"{label}: rank {comm.rank} holds a particle twice among {n_owned} owned "
+                        f"and {len(ids) - n_owned} ghosts")
+    found, counts = np.unique(pair_codes(domain, x, ids, radius, n_owned), return_counts=True)
+    expected = truth[np.isin(truth >> 31, owned["particle_id"])]
+    missing = np.setdiff1d(expected, found)
+    extra = np.setdiff1d(found, expected)
+    twice = int(np.count_nonzero(counts > 1))
+    if len(missing) or len(extra) or twice:
+        example = [(int(c >> 31), int(c & ((1 << 31) - 1))) for c in missing[:3]]
+        failures.append(f"{label}: rank {comm.rank}: {len(missing)} pairs missing (e.g. {example}), "
+                        f"{len(extra)} extra, {twice} found twice, of {len(expected)}")
     return len(expected)
 
 
@@ -113,8 +125,7 @@ def halo_round_trip(comm, domain, x, masses, velocities, ids, radius, cell_size,
     for name in ("position", "mass"):
         if not np.array_equal(ghosts[name], truth[name][ghosts["particle_id"]]):
             failures.append(f"{label}: ghost {name} differs from its owner's on rank {comm.rank}")
-    pairs = brute_force_pairs(domain, x, radius)
-    check_pairs(comm, domain, owned, ghosts, pairs, radius, failures, label)
+    check_pairs(comm, domain, owned, ghosts, reference_pairs(domain, x, radius), radius, failures, label)
     return decomposition, owned, plan
 
 
@@ -160,8 +171,9 @@ def case_periodic_wrap(comm) -> list[str]:
         flip = rng.random((n, d)) < 0.5
         x = np.where(flip, lengths - x - 1e-9, x)
         domain = Domain(tuple([0.0] * d), tuple(lengths.tolist()), tuple([True] * d))
-        pairs = brute_force_pairs(domain, x, radius)
-        across = sum(1 for i, j in pairs if np.any(np.abs(x[i] - x[j]) > radius))
+        pairs = reference_pairs(domain, x, radius)
+        i, j = pairs >> 31, pairs & ((1 << 31) - 1)
+        across = int(np.count_nonzero(np.any(np.abs(x[i] - x[j]) > radius, axis=1)))
         if across == 0:
             failures.append(f"{d}D wrap: the set-up has no pair across a face")
         halo_round_trip(comm, domain, x, rng.random(n) + 1, rng.normal(size=(n, d)), np.arange(n, dtype=np.int32),
@@ -189,7 +201,7 @@ def case_empty_domains(comm) -> list[str]:
         failures.append(f"one cell: {holders} ranks hold particles, expected 1")
     plan = build_halo_plan(comm, decomposition, owned["position"], radius)
     ghosts = exchange_host(comm, plan, owned, ["position", "particle_id", "mass"])
-    check_pairs(comm, domain, owned, ghosts, brute_force_pairs(domain, x, radius), radius, failures, "one cell")
+    check_pairs(comm, domain, owned, ghosts, reference_pairs(domain, x, radius), radius, failures, "one cell")
 
     domain, x, m, v, ids = global_particles(d, (True, False))
     decomposition, owned, _ = halo_round_trip(comm, domain, x, m, v, ids, radius, radius, failures, "spread")
@@ -209,7 +221,7 @@ def case_empty_domains(comm) -> list[str]:
         failures.append(f"emptied: rank {comm.rank} still holds {len(owned['particle_id'])} particles")
     plan = build_halo_plan(comm, decomposition, owned["position"], radius)
     ghosts = exchange_host(comm, plan, owned, ["position", "particle_id", "mass"])
-    check_pairs(comm, domain, owned, ghosts, brute_force_pairs(domain, moved, radius), radius, failures, "emptied")
+    check_pairs(comm, domain, owned, ghosts, reference_pairs(domain, moved, radius), radius, failures, "emptied")
     if plan.ghost_count and comm.rank == 0:
         failures.append(f"emptied: rank 0 received {plan.ghost_count} ghosts from empty ranks")
     return failures
@@ -252,7 +264,7 @@ def case_rebalance(comm) -> list[str]:
             failures.append(f"{d}D: decomposition loads {new.loads.tolist()} differ from the counts {counts.tolist()}")
         plan = build_halo_plan(comm, new, owned["position"], radius)
         ghosts = exchange_host(comm, plan, owned, ["position", "particle_id"])
-        check_pairs(comm, domain, owned, ghosts, brute_force_pairs(domain, squeeze, radius), radius, failures,
+        check_pairs(comm, domain, owned, ghosts, reference_pairs(domain, squeeze, radius), radius, failures,
                     f"{d}D rebalanced")
     return failures
 
@@ -370,7 +382,8 @@ def case_parallel_snapshot(comm) -> list[str]:
                                  "frozen": np.zeros(mine.sum(), dtype=bool)}, pvd=pvd)
     if comm.rank == 0:
         entries = pvd.entries()
-        if [t for t, _ in entries] != [0.0, 0.25] or any(not f.endswith(".pvtp") or f.startswith("/") for _, f in entries):
+        relative = all(f.endswith(".pvtp") and not f.startswith("/") for _, f in entries)
+        if [t for t, _ in entries] != [0.0, 0.25] or not relative:
             failures.append(f"pvd entries {entries}")
         for t, rel in entries:
             pos, data, time = read_pvtp(Path(base) / rel)
@@ -386,6 +399,10 @@ def case_parallel_snapshot(comm) -> list[str]:
                 failures.append(f"{rel}: types {data['frozen'].dtype}, {data['velocity'].shape}")
     comm.barrier()
     return failures
+
+
+def reference_pairs(domain, x, radius) -> np.ndarray:
+    return pair_codes(domain, x, np.arange(len(x), dtype=np.int64), radius)
 
 
 CASES = {name[5:]: fn for name, fn in globals().items() if name.startswith("case_")}

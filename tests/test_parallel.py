@@ -9,8 +9,8 @@ import sys
 
 import numpy as np
 import pytest
-
 from conftest import REPO
+
 from warp_sph.io.pvtp import array_descriptors, read_pvtp, write_pvtp
 from warp_sph.io.vtk import write_snapshot
 from warp_sph.parallel import RecordLayout, SerialComm, build_decomposition, build_halo_plan, needs_rebalance
@@ -133,3 +133,30 @@ def test_pvtp_lists_pieces_and_vtk_reads_every_particle(tmp_path):
     assert point_data["velocity"].shape == (11, 3) and point_data["frozen"].dtype == np.uint8
     with pytest.raises(ValueError, match=r"\.pvtp"):
         write_pvtp(tmp_path / "x.vtp", pieces, array_descriptors(x, data))
+
+
+def test_mpi_cases_reference_pairs_equal_the_package_brute_force():
+    """tests/mpi_cases.py checks halos against integer pair codes; they are exactly
+    warp_sph.neighbors.brute_force_pairs on a periodic and an open box."""
+    from mpi_cases import reference_pairs
+
+    from warp_sph.neighbors import brute_force_pairs
+
+    rng = np.random.default_rng(9)
+    for periodic in ((True, False), (False, False)):
+        domain = Domain((0.0, 0.0), (1.0, 0.8), periodic)
+        x = rng.random((150, 2)) * [1.0, 0.8]
+        codes = reference_pairs(domain, x, 0.15)
+        assert len(codes) > 100
+        assert {(int(c >> 31), int(c & (2**31 - 1))) for c in codes} == brute_force_pairs(domain, x, 0.15)
+
+
+def test_device_selection_without_gpus_is_the_cpu():
+    import warp as wp
+
+    from warp_sph.parallel import select_device
+
+    if wp.is_cuda_available():
+        assert select_device(SerialComm()) == "cuda:0"
+    else:
+        assert select_device(SerialComm()) == "cpu"

@@ -10,7 +10,6 @@ import sys
 from pathlib import Path
 
 import pytest
-
 from conftest import REPO
 from mpi_launch import launch_environment, mpiexec
 
@@ -57,3 +56,19 @@ def test_ranks_and_communicator(outcome, request):
 def test_case(outcome, case):
     failures = outcome["results"][case]
     assert not failures, "\n".join(failures)
+
+
+def test_an_error_on_one_rank_stops_every_rank():
+    pytest.importorskip("mpi4py", reason="mpi4py is not installed: pip install -e \".[test]\" (or \".[mpi]\")")
+    launcher = mpiexec()
+    if launcher is None:
+        pytest.skip("no mpiexec: pip install -e \".[test]\" brings the mpich wheel")
+    command = [launcher, "-n", "2", sys.executable, str(REPO / "tests" / "mpi_abort.py")]
+    try:
+        result = subprocess.run(command, capture_output=True, text=True, timeout=60, cwd=REPO,
+                                env=launch_environment(2))
+    except subprocess.TimeoutExpired:
+        pytest.fail("rank 0 still waits in its barrier 60 s after rank 1 failed")
+    assert result.returncode != 0
+    assert "rank 1 fails on purpose" in result.stderr
+    assert "the barrier completed" not in result.stdout

@@ -9,9 +9,9 @@ import sys
 
 import numpy as np
 import pytest
-
 from conftest import CONFIGS, REPO
 from mpi_launch import launch_environment, mpiexec
+
 from warp_sph import Simulation
 
 pytest.importorskip("mpi4py", reason="mpi4py is not installed: pip install -e \".[test]\" (or \".[mpi]\")")

@@ -94,7 +94,8 @@ def read_pvtp(path: str | os.PathLike) -> tuple[np.ndarray, dict[str, np.ndarray
     reader.Update()
     mesh = pv.wrap(reader.GetOutput())
     pd = mesh.GetPointData()
-    point_data = {pd.GetArray(i).GetName(): np.array(vtk_to_numpy(pd.GetArray(i))) for i in range(pd.GetNumberOfArrays())}
+    arrays = [pd.GetArray(i) for i in range(pd.GetNumberOfArrays())]
+    point_data = {a.GetName(): np.array(vtk_to_numpy(a)) for a in arrays}
     t = mesh.GetFieldData().GetArray("TimeValue")
     time = float(vtk_to_numpy(t)[0]) if t is not None and t.GetNumberOfTuples() > 0 else float("nan")
     positions = np.array(mesh.points) if mesh.n_points else np.zeros((0, 3))

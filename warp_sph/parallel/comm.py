@@ -261,8 +261,8 @@ def _query_cuda_aware(MPI) -> bool:
             return bool(lib.MPIX_Query_cuda_support())
         if hasattr(lib, "MPIX_GPU_query_support"):
             supported = ctypes.c_int(0)
-            cuda = 0  # MPIX_GPU_SUPPORT_CUDA
-            return lib.MPIX_GPU_query_support(ctypes.c_int(cuda), ctypes.byref(supported)) == 0 and bool(supported.value)
+            cuda = ctypes.c_int(0)  # MPIX_GPU_SUPPORT_CUDA
+            return lib.MPIX_GPU_query_support(cuda, ctypes.byref(supported)) == 0 and bool(supported.value)
     return False
 
 
