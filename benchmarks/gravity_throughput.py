@@ -32,7 +32,8 @@ import warp as wp
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from warp_sph.physics.gravity import GravityOptions, GravitySolver, sampled_direct_kernel  # noqa: E402
+from warp_sph.physics.gravity import GravityOptions, GravitySolver  # noqa: E402
+from warp_sph.physics.gravity.direct import sampled_direct_kernel  # noqa: E402
 from warp_sph.precision import numpy_dtype, scalar_type, vector_type  # noqa: E402
 
 SOFTENING = 0.01

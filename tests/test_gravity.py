@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from warp_sph.physics import gravity as gravity_module
+from warp_sph.physics.gravity import solver as gravity_solver
 from warp_sph.physics.gravity import GravityOptions
 from warp_sph.simulation import Simulation
 
@@ -156,8 +156,8 @@ def test_gravity_not_compiled_without_the_table(monkeypatch):
     def refuse(*args, **kwargs):
         raise AssertionError("gravity kernel generated without [physics.gravity]")
 
-    monkeypatch.setattr(gravity_module, "gravity_kernel", refuse)
-    monkeypatch.setattr(gravity_module.GravitySolver, "apply", refuse)
+    monkeypatch.setattr(gravity_solver, "gravity_kernel", refuse)
+    monkeypatch.setattr(gravity_solver.GravitySolver, "apply", refuse)
     positions = np.array([[0.0, 0.0], [0.5, 0.0]])
     sim = Simulation.from_arrays(positions, np.zeros_like(positions), [1.0, 1.0], 1.0, 0.3,
                                  box_lower=[-2, -2], box_upper=[2, 2], periodic=[False, False], device="cpu")

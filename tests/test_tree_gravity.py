@@ -1,4 +1,4 @@
-"""Barnes-Hut tree self-gravity (warp_sph/physics/gravity_tree.py) against direct summation.
+"""Barnes-Hut tree self-gravity (warp_sph/physics/gravity/tree.py) against direct summation.
 
 Bounds are about twice the measured values (noted at each assert) for the seeds used here.
 """
@@ -11,7 +11,8 @@ import pytest
 import warp as wp
 
 from warp_sph.physics import gravity as gravity_module
-from warp_sph.physics import gravity_tree
+from warp_sph.physics.gravity import solver as gravity_solver
+from warp_sph.physics.gravity import tree as gravity_tree
 from warp_sph.physics.gravity import GravityOptions, GravitySolver
 from warp_sph.precision import numpy_dtype, scalar_type, vector_type
 from warp_sph.simulation import Simulation
@@ -290,7 +291,7 @@ def test_tree_kernels_are_built_only_when_chosen(monkeypatch):
     direct.step(2)
     assert direct.solver.gravity.tree is None and direct.spec.gravity_method == "direct"
     monkeypatch.undo()
-    monkeypatch.setattr(gravity_module, "gravity_kernel", refuse)
+    monkeypatch.setattr(gravity_solver, "gravity_kernel", refuse)
     tree = _collapse("tree", positions, velocities, masses)
     tree.step(2)
     assert tree.solver.gravity._kernel is None and tree.spec.gravity_method == "tree"

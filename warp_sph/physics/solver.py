@@ -12,7 +12,7 @@ from ..space import Domain
 from ..state import PERSISTENT_FIELDS, ParticleState
 from .density import AT_CAP, UNCONVERGED, density_kernel
 from .forces import force_kernel
-from .gravity import GravitySolver
+from .gravity.solver import GravitySolver
 from .spec import PhysicsSpec, physics_parameters_type
 
 H_HEADROOM = 1.3

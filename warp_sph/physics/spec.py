@@ -30,7 +30,7 @@ class PhysicsSpec:
     conductivity: bool = False
     """Artificial conductivity of thermal energy (Price 2008), applied through the entropy."""
     gravity_external: str = "none"
-    """Gravity (physics/gravity.py): none, uniform or point_mass external field."""
+    """Gravity (physics/gravity/): none, uniform or point_mass external field."""
     self_gravity: bool = False
     """Self-gravity (open boundaries only), by `gravity_method`."""
     gravity_softening: str = "plummer"
@@ -39,7 +39,7 @@ class PhysicsSpec:
     """Every particle has the same constant h: the force sweep reads no neighbour h and evaluates
     one kernel gradient per pair instead of two."""
     gravity_method: str = "direct"
-    """Self-gravity solver: direct (O(N^2) sum) or tree (Barnes-Hut, physics/gravity_tree.py)."""
+    """Self-gravity solver: direct (O(N^2) sum) or tree (Barnes-Hut, physics/gravity/tree.py)."""
 
     @property
     def gravity(self) -> bool:

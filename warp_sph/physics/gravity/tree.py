@@ -51,8 +51,8 @@ import functools
 
 import warp as wp
 
-from ..precision import scalar_type, vector_type
-from .gravity import external_field_function, gravity_parameters_type, softened_pair_function
+from ...precision import scalar_type, vector_type
+from .shared import external_field_function, gravity_parameters_type, softened_pair_function
 
 BITS_PER_AXIS = {2: 31, 3: 21}
 """Morton bits per axis: 62 / 63-bit keys, below the 64 bits of the sort keys."""

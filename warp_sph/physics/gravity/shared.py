@@ -1,21 +1,12 @@
-"""Gravity: a uniform field, a fixed point mass and self-gravity (direct summation or a tree).
-
-Compiled only when `[physics.gravity]` is present (`SolverOptions.gravity`); the PhysicsSpec keys
-the generated kernel (external field kind, self-gravity on/off, softening kind, method). One thread
-per particle adds, after the hydro force sweep,
+"""Gravity functions shared by the direct sum and the tree: parameters, softening, external fields, time step.
 
     a_i += g                                              (uniform field, phi_ext = -g . x)
     a_i += -G M (x_i - X) / (|x_i - X|^2 + eps^2)^(3/2)   (point mass, Plummer-softened)
-    a_i += -G sum_{j != i} m_j grad phi(r_ij, eps)        (self-gravity, exact O(N^2) sum)
 
-Softening of the self-gravity: "plummer", phi(r) = -1 / sqrt(r^2 + eps^2), or "kernel", the
-potential of a cubic spline (M4) mass distribution with h = eps (support 2 eps; Price & Monaghan
-2007, their eq. A1-A2), exactly Newtonian beyond r = 2 eps. Open boundaries only: self-gravity with
-a periodic axis is refused (no Ewald summation).
-
-method = "tree" replaces the exact sum by a Barnes-Hut tree (gravity_tree.py, O(N log N)) that
-uses the same pair function for its near particles (`softened_pair_function`) and the same
-external-field function; method = "direct" (default) compiles nothing of the tree.
+Softening of the self-gravity pair interaction: "plummer", phi(r) = -1 / sqrt(r^2 + eps^2), or
+"kernel", the potential of a cubic spline (M4) mass distribution with h = eps (support 2 eps; Price &
+Monaghan 2007, their eq. A1-A2), exactly Newtonian beyond r = 2 eps. The direct sum (direct.py) and
+the tree's leaf interactions (tree.py) use the same pair function, so that both soften identically.
 
 Per particle the potential phi_i (self + external) is stored in `gravity_potential` and the
 potential energy per unit mass e_i = phi_self,i / 2 + phi_ext,i in `gravity_energy`, so that
@@ -32,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 import warp as wp
 
-from ..precision import scalar_type, vector_type
+from ...precision import scalar_type, vector_type
 
 EXTERNAL_FIELDS = ("none", "uniform", "point_mass")
 SOFTENING_KINDS = ("plummer", "kernel")
@@ -58,7 +49,7 @@ class GravityOptions:
     dt_factor: float = 0.3
     """C in dt <= C sqrt(eps / |a_i|)."""
     method: str = "direct"
-    """Self-gravity solver: direct (exact O(N^2) sum) or tree (Barnes-Hut, O(N log N); gravity_tree.py)."""
+    """Self-gravity solver: direct (exact O(N^2) sum) or tree (Barnes-Hut, O(N log N); tree.py)."""
     opening_angle: float = DEFAULT_OPENING_ANGLE
     """tree: theta of the opening criterion |x - c| > b_max / theta (smaller: more accurate, slower)."""
 
@@ -206,93 +197,6 @@ def external_field_function(dimension: int, precision: str, external: str):
 
 
 @functools.cache
-def direct_sum_function(dimension: int, precision: str, softening_kind: str):
-    """wp.func (params, i, count, position, mass) -> (phi_i, a_i): the exact softened self-gravity
-    of particle i from every other particle (O(N) per particle)."""
-    scalar = scalar_type(precision)
-    vec = vector_type(dimension, precision)
-    params_type = gravity_parameters_type(dimension, precision)
-    pair = softened_pair_function(dimension, precision, softening_kind)
-    zero, one = scalar(0.0), scalar(1.0)
-
-    @wp.func
-    def direct_sum(params: params_type, i: int, count: int, position: wp.array(dtype=vec),
-                   mass: wp.array(dtype=scalar)):
-        xi = position[i]
-        a = vec()
-        phi = zero
-        eps = params.softening
-        inv_eps = one / eps
-        for j in range(count):
-            if j != i:
-                phi_j, a_j = pair(xi - position[j], params.G * mass[j], eps, inv_eps)
-                phi += phi_j
-                a += a_j
-        return phi, a
-
-    return direct_sum
-
-
-@functools.cache
-def gravity_kernel(dimension: int, precision: str, external: str, self_gravity: bool, softening_kind: str):
-    """The direct-summation gravity sweep for one combination of compile-time choices (cached)."""
-    scalar = scalar_type(precision)
-    vec = vector_type(dimension, precision)
-    params_type = gravity_parameters_type(dimension, precision)
-    direct_sum = direct_sum_function(dimension, precision, softening_kind)
-    field = external_field_function(dimension, precision, external)
-    has_external = external != "none"
-    zero, half = scalar(0.0), scalar(0.5)
-
-    @wp.kernel(module="unique", enable_backward=False)
-    def add_gravity(
-        params: params_type, count: int, position: wp.array(dtype=vec), mass: wp.array(dtype=scalar),
-        acceleration: wp.array(dtype=vec), potential: wp.array(dtype=scalar), energy: wp.array(dtype=scalar),
-    ):
-        i = wp.tid()
-        xi = position[i]
-        a = vec()
-        phi_self = zero
-        phi_ext = zero
-        if wp.static(self_gravity):
-            phi_self, a = direct_sum(params, i, count, position, mass)
-        if wp.static(has_external):
-            a_ext, phi_e = field(params, xi)
-            a += a_ext
-            phi_ext = phi_e
-        acceleration[i] = acceleration[i] + a
-        potential[i] = phi_self + phi_ext
-        energy[i] = half * phi_self + phi_ext
-
-    return add_gravity
-
-
-@functools.cache
-def sampled_direct_kernel(dimension: int, precision: str, softening_kind: str):
-    """Exact self-gravity (acceleration, potential) at a subset of the particles, by direct summation.
-
-    One thread per sample index; O(samples x N). The reference of the tree's force-error checks at
-    particle counts where the full O(N^2) sum is unaffordable (tests, benchmarks/gravity_throughput.py).
-    """
-    scalar = scalar_type(precision)
-    vec = vector_type(dimension, precision)
-    params_type = gravity_parameters_type(dimension, precision)
-    direct_sum = direct_sum_function(dimension, precision, softening_kind)
-
-    @wp.kernel(module="unique", enable_backward=False)
-    def direct_self_gravity_at(
-        params: params_type, count: int, samples: wp.array(dtype=wp.int32), position: wp.array(dtype=vec),
-        mass: wp.array(dtype=scalar), acceleration: wp.array(dtype=vec), potential: wp.array(dtype=scalar),
-    ):
-        k = wp.tid()
-        phi, a = direct_sum(params, samples[k], count, position, mass)
-        acceleration[k] = a
-        potential[k] = phi
-
-    return direct_self_gravity_at
-
-
-@functools.cache
 def gravity_time_step_kernel(precision: str, dimension: int):
     vec = vector_type(dimension, precision)
 
@@ -317,57 +221,6 @@ def allocate_gravity_arrays(state, enabled: bool) -> None:
     scalar = scalar_type(state.layout.precision)
     for name in ("gravity_potential", "gravity_energy"):
         setattr(state, name, wp.zeros(state.particle_count, dtype=scalar, device=state.device) if enabled else None)
-
-
-class GravitySolver:
-    """Holds the runtime parameters and launches the gravity sweep and its time-step reduction.
-
-    method = "tree" builds a `TreeGravity` (its kernels and arrays, sized for `particle_count`);
-    the direct kernel is then never generated, and with method = "direct" nothing of the tree is.
-    """
-
-    def __init__(self, options: GravityOptions, dimension: int, precision: str, periodic, device,
-                 particle_count: int | None = None):
-        options.validate(dimension, periodic)
-        self.options = options
-        self.device = device
-        self.dimension = dimension
-        scalar = scalar_type(precision)
-        vec = vector_type(dimension, precision)
-        params = gravity_parameters_type(dimension, precision)()
-        params.G = scalar(options.G)
-        params.softening = scalar(options.softening)
-        params.g = vec(*options.g) if options.external == "uniform" else vec()
-        params.point_mass = scalar(options.point_mass)
-        params.point_position = vec(*options.point_position) if options.external == "point_mass" else vec()
-        self.params = params
-        self.tree = None
-        self._kernel = None
-        if options.self_gravity and options.method == "tree":
-            if particle_count is None:
-                raise ValueError("GravitySolver: method = 'tree' needs the particle count (its arrays' capacity)")
-            from .gravity_tree import TreeGravity
-
-            self.tree = TreeGravity(dimension, precision, particle_count, device, options.softening_kind,
-                                    options.external, options.opening_angle, options.softening)
-        else:
-            self._kernel = gravity_kernel(dimension, precision, options.external, bool(options.self_gravity),
-                                          options.softening_kind)
-        self._time_step = gravity_time_step_kernel(precision, dimension)
-
-    def apply(self, state) -> None:
-        """Add the gravitational acceleration to `state.acceleration` and store the potentials."""
-        if self.tree is not None:
-            self.tree.apply(self.params, state)
-            return
-        wp.launch(self._kernel, dim=state.particle_count,
-                  inputs=[self.params, state.particle_count, state.position, state.mass],
-                  outputs=[state.acceleration, state.gravity_potential, state.gravity_energy], device=self.device)
-
-    def reduce_time_step(self, state, candidate) -> None:
-        wp.launch(self._time_step, dim=state.particle_count,
-                  inputs=[state.acceleration, float(self.options.softening), float(self.options.dt_factor)],
-                  outputs=[candidate], device=self.device)
 
 
 def plummer_softened_potential(r: np.ndarray, mass: float, softening: float, G: float = 1.0) -> np.ndarray:
