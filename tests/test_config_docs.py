@@ -15,7 +15,7 @@ from warp_sph.cli import main
 from warp_sph.config import Tables
 from warp_sph.config_reference import check_text, generate, sections
 from warp_sph.scenes import SCENES
-from warp_sph.schema import at_least, describe, greater_than, in_range, increasing, positive
+from warp_sph.schema import Check, at_least, describe, greater_than, in_range, increasing, positive
 
 REPO = Path(__file__).resolve().parent.parent
 REFERENCE = REPO / "docs" / "config_reference.md"
@@ -67,7 +67,8 @@ def test_every_schema_key_documented_once_per_section():
         assert f"\n## {top}\n" in text
     assert set(documented) - {None} == set(SCENES)
     for name, scene in SCENES.items():
-        expected = [r["key"] for r in describe(scene.config_class, "scene")]
+        # scene.type, the tag that selects the scene's table, is documented once above the sections.
+        expected = [r["key"] for r in describe(scene.config_class, "scene") if r["key"] != "scene.type"]
         assert documented[name] == expected, name
 
 
@@ -92,12 +93,9 @@ def test_check_text():
     assert check_text(greater_than(1.0)) == "> 1.0"
     assert check_text(in_range(0.0, 0.1, lo_open=True)) == "in (0.0, 0.1]"
     assert check_text(increasing) == "strictly increasing"
-
-    def custom(value):
-        """Must be a power of two."""
-        return None
-
-    assert check_text(custom) == "Must be a power of two"
+    power_of_two = Check("a power of two", lambda n: n > 0 and n & (n - 1) == 0)
+    assert check_text(power_of_two) == "a power of two"
+    assert power_of_two(8) is None and power_of_two(6) == "must be a power of two"
     assert check_text(None) == ""
 
 

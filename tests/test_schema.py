@@ -1,17 +1,19 @@
-"""Tests for warp_sph.schema: parsing, error messages, round trips, overrides."""
+"""Tests for warp_sph.schema (the config engine on pydantic): parsing, error messages, round trips, overrides."""
 
 from __future__ import annotations
 
 import math
 import pickle
 import tomllib
-from dataclasses import dataclass, field
 
 import pytest
+from pydantic import ValidationError
 
 from warp_sph.schema import (
     REQUIRED,
+    Check,
     ConfigError,
+    Table,
     all_positive,
     at_least,
     describe,
@@ -27,48 +29,39 @@ from warp_sph.schema import (
 )
 
 
-@dataclass(frozen=True)
-class FluidState:
-    density: float = field(default=REQUIRED, metadata=option("mass density", unit="mass/length^d", check=positive))
-    velocity: float = field(default=0.0, metadata=option("x velocity", unit="length/time"))
-    pressure: float = field(default=REQUIRED, metadata=option("pressure", check=at_least(0.0)))
+class FluidState(Table):
+    density: float = option(REQUIRED, "mass density", unit="mass/length^d", check=positive)
+    velocity: float = option(0.0, "x velocity", unit="length/time")
+    pressure: float = option(REQUIRED, "pressure", check=at_least(0.0))
 
 
-@dataclass(frozen=True)
-class Viscosity:
-    model: str = field(
-        default="monaghan_gingold",
-        metadata=option("Pi_ij form", choices=("monaghan_gingold", "signal_velocity")),
-    )
-    alpha: float = field(default=1.0, metadata=option("linear coefficient", check=at_least(0.0)))
+class Viscosity(Table):
+    model: str = option("monaghan_gingold", "Pi_ij form", choices=("monaghan_gingold", "signal_velocity"))
+    alpha: float = option(1.0, "linear coefficient", check=at_least(0.0))
 
 
-@dataclass(frozen=True)
-class Physics:
-    viscosity: Viscosity | None = field(default=None, metadata=option("artificial viscosity; the table's presence enables it"))
+class Physics(Table):
+    viscosity: Viscosity | None = option(None, "artificial viscosity; the table's presence enables it")
 
 
-@dataclass(frozen=True)
-class Scene:
-    left: FluidState = field(default=REQUIRED, metadata=option("left state"))
-    domain: tuple[float, float] = field(default=(0.0, 1.0), metadata=option("[x_min, x_max]", check=increasing))
-    resolution: int = field(default=400, metadata=option("particles per unit length", check=positive))
-    periodic: bool = field(default=False, metadata=option("periodic boundaries"))
+class Scene(Table):
+    left: FluidState = option(REQUIRED, "left state")
+    domain: tuple[float, float] = option((0.0, 1.0), "[x_min, x_max]", check=increasing)
+    resolution: int = option(400, "particles per unit length", check=positive)
+    periodic: bool = option(False, "periodic boundaries")
 
 
-@dataclass(frozen=True)
-class Time:
-    t_end: float = field(default=0.2, metadata=option("end time", unit="time", check=greater_than(0.0)))
-    cfl: float = field(default=0.3, metadata=option("Courant factor", check=in_range(0.0, 1.0, lo_open=True)))
-    max_steps: float = field(default=math.inf, metadata=option("step cap", allow_inf=True, check=positive))
-    outputs: tuple[float, ...] = field(default=(), metadata=option("output times", check=all_positive))
+class Time(Table):
+    t_end: float = option(0.2, "end time", unit="time", check=greater_than(0.0))
+    cfl: float = option(0.3, "Courant factor", check=in_range(0.0, 1.0, lo_open=True))
+    max_steps: float = option(math.inf, "step cap", allow_inf=True, check=positive)
+    outputs: tuple[float, ...] = option((), "output times", check=all_positive)
 
 
-@dataclass(frozen=True)
-class Config:
-    scene: Scene = field(default=REQUIRED, metadata=option("problem setup"))
-    physics: Physics = field(default=Physics(), metadata=option("physics switches"))
-    time: Time = field(default=Time(), metadata=option("time integration"))
+class Config(Table):
+    scene: Scene = option(REQUIRED, "problem setup")
+    physics: Physics = option(Physics(), "physics switches")
+    time: Time = option(Time(), "time integration")
 
 
 def minimal() -> dict:
@@ -294,7 +287,7 @@ def test_config_error_for_cross_field_checks():
     assert str(err) == "config key 'scene.domain' = [1.0, 0.0]: x_max must exceed x_min"
 
 
-def test_non_dataclass_schema_is_a_programming_error():
+def test_non_table_schema_is_a_programming_error():
     with pytest.raises(TypeError):
         parse(dict, {})
 
@@ -388,10 +381,16 @@ def test_to_dict_through_tomli_w_if_available():
     assert parse(Config, tomllib.loads(tomli_w.dumps(to_dict(cfg)))) == cfg
 
 
-def test_to_dict_rejects_unset_required():
-    with pytest.raises(ConfigError) as info:
-        to_dict(FluidState(pressure=1.0))
-    assert info.value.key == "density"
+def test_python_construction_validates_as_parse_does():
+    # No table instance can lack a required key or hold a bad value, so to_dict never meets one.
+    with pytest.raises(ValidationError):
+        FluidState(pressure=1.0)
+    with pytest.raises(ValidationError):
+        FluidState(density=-1.0, pressure=1.0)
+    with pytest.raises(ValidationError):
+        FluidState(density=1.0, pressure=1.0, temperature=3.0)
+    with pytest.raises(ValidationError):  # frozen
+        FluidState(density=1.0, pressure=1.0).density = 2.0
 
 
 # ---------------------------------------------------------------- set_dotted
@@ -523,6 +522,8 @@ def test_describe_lists_every_key_with_defaults():
         "unit": "mass/length^d",
         "doc": "mass density",
         "choices": None,
+        "check": positive,
+        "allow_inf": False,
     }
     assert by_key["scene.domain"]["type"] == "list of 2 floats"
     assert by_key["scene.domain"]["default"] == [0.0, 1.0]
@@ -566,7 +567,22 @@ def test_required_sentinel_survives_pickle():
 
 def test_option_validates_arguments():
     with pytest.raises(TypeError):
-        option("x", check=3)
+        option(1.0, "x", check=3)
     with pytest.raises(TypeError):
-        option("x", choices=())
-    assert option("x", choices=["a"])["choices"] == ("a",)
+        option(1.0, "x", check=lambda v: None)
+    with pytest.raises(TypeError):
+        option("a", "x", choices=())
+    assert option("a", "x", choices=["a"]).json_schema_extra["choices"] == ("a",)
+
+
+def test_check_documents_itself():
+    assert positive.text == "> 0" and at_least(1).text == ">= 1" and greater_than(1.0).text == "> 1.0"
+    assert in_range(0.0, 0.1, lo_open=True).text == "in (0.0, 0.1]"
+    custom = Check("a power of two", lambda n: n & (n - 1) == 0)
+    assert custom(4) is None and custom(6) == "must be a power of two"
+
+
+def test_table_refuses_unknown_keys_strictly_and_is_hashable():
+    state = parse(FluidState, {"density": 1, "pressure": 2})
+    assert hash(state) == hash(parse(FluidState, {"density": 1.0, "pressure": 2.0}))
+    assert isinstance(state, Table)

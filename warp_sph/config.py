@@ -10,18 +10,22 @@ presence enables that term.
 from __future__ import annotations
 
 import copy
-import dataclasses
-from dataclasses import dataclass, field
+import re
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Union
+
+from pydantic import Field, PrivateAttr
 
 from .integrators import GRAPH_MODES, INTEGRATORS
 from .physics.gravity import DEFAULT_OPENING_ANGLE, EXTERNAL_FIELDS, GRAVITY_METHODS, SOFTENING_KINDS
 from .physics.spec import VISCOSITY_MODELS, VISCOSITY_SWITCHES
 from .precision import PRECISIONS
+from .scenes import SCENES
 from .schema import (
     REQUIRED,
+    Check,
     ConfigError,
+    Table,
     at_least,
     greater_than,
     in_range,
@@ -35,6 +39,8 @@ from .schema import (
 from .smoothing import SMOOTHING_KERNELS
 
 H_MODES = ("uniform", "per_particle", "adaptive")
+DEVICE_NAME = Check("auto, cpu, cuda or cuda:N",
+                    lambda name: name in ("auto", "cpu", "cuda") or re.fullmatch(r"cuda:\d+", name) is not None)
 
 # Points on the speed-accuracy trade. A preset sets its keys over the file's values
 # (defaults < file < preset < --set < flags), so that `--set preset=accurate` turns any scene into its
@@ -73,227 +79,127 @@ def apply_preset(data: dict, name) -> None:
             node[leaf] = value
 
 
-@dataclass(frozen=True)
-class EosConfig:
-    gamma: float = field(default=5.0 / 3.0, metadata=option("adiabatic index of the ideal gas", check=greater_than(1.0)))
+class EosConfig(Table):
+    gamma: float = option(5.0 / 3.0, "adiabatic index of the ideal gas", check=greater_than(1.0))
 
 
-@dataclass(frozen=True)
-class SmoothingConfig:
-    kernel: str = field(
-        default="cubic_spline", metadata=option("smoothing kernel W", choices=tuple(SMOOTHING_KERNELS))
-    )
-    eta: float = field(
-        default=1.2,
-        metadata=option("h = eta * (m / rho)^(1/d): smoothing length over mean particle spacing", check=positive),
-    )
-    h_mode: str = field(
-        default="uniform",
-        metadata=option(
-            "uniform: one h for all particles, from the largest initial spacing (or `smoothing.h`); "
+class SmoothingConfig(Table):
+    kernel: str = option("cubic_spline", "smoothing kernel W", choices=tuple(SMOOTHING_KERNELS))
+    eta: float = option(1.2, "h = eta * (m / rho)^(1/d): smoothing length over mean particle spacing", check=positive)
+    h_mode: str = option("uniform", "uniform: one h for all particles, from the largest initial spacing (or `smoothing.h`); "
             "per_particle: h_i = eta (m_i / rho_i)^(1/d) from the initial state, then constant; "
             "adaptive: h_i = eta (m_i / rho_i)^(1/d) solved with the density at every evaluation, with grad-h terms",
-            choices=H_MODES,
-        ),
-    )
-    h: float | None = field(
-        default=None, metadata=option("fixed smoothing length for h_mode = uniform", unit="length", check=positive)
-    )
-    tolerance: float = field(
-        default=1e-4,
-        metadata=option("adaptive: relative tolerance of rho(h) = m (eta / h)^d", check=in_range(0.0, 0.1, lo_open=True)),
-    )
-    max_iterations: int = field(
-        default=30, metadata=option("adaptive: Newton-bisection iterations per particle and evaluation", check=at_least(1))
-    )
+            choices=H_MODES,)
+    h: float | None = option(None, "fixed smoothing length for h_mode = uniform", unit="length", check=positive)
+    tolerance: float = option(1e-4, "adaptive: relative tolerance of rho(h) = m (eta / h)^d", check=in_range(0.0, 0.1, lo_open=True))
+    max_iterations: int = option(30, "adaptive: Newton-bisection iterations per particle and evaluation", check=at_least(1))
 
 
-@dataclass(frozen=True)
-class ViscosityConfig:
-    model: str = field(default="monaghan_gingold", metadata=option("form of Pi_ij", choices=VISCOSITY_MODELS))
-    alpha: float = field(default=1.0, metadata=option("linear (bulk) coefficient", check=at_least(0.0)))
-    beta: float = field(
-        default=2.0,
-        metadata=option("quadratic coefficient (monaghan_gingold; use 3 for signal_velocity)", check=at_least(0.0)),
-    )
-    epsilon: float = field(
-        default=0.01, metadata=option("monaghan_gingold: softening of mu_ij, in units of h^2", check=positive)
-    )
-    switch: str = field(
-        default="none",
-        metadata=option(
-            "balsara: shear limiter (Balsara 1995); morris_monaghan: time-dependent alpha in [alpha_min, alpha] "
+class ViscosityConfig(Table):
+    model: str = option("monaghan_gingold", "form of Pi_ij", choices=VISCOSITY_MODELS)
+    alpha: float = option(1.0, "linear (bulk) coefficient", check=at_least(0.0))
+    beta: float = option(2.0, "quadratic coefficient (monaghan_gingold; use 3 for signal_velocity)", check=at_least(0.0))
+    epsilon: float = option(0.01, "monaghan_gingold: softening of mu_ij, in units of h^2", check=positive)
+    switch: str = option("none", "balsara: shear limiter (Balsara 1995); morris_monaghan: time-dependent alpha in [alpha_min, alpha] "
             "(Morris & Monaghan 1997); morris_monaghan_balsara: both",
-            choices=VISCOSITY_SWITCHES,
-        ),
-    )
-    alpha_min: float = field(
-        default=0.1, metadata=option("morris_monaghan: floor of the time-dependent alpha", check=at_least(0.0))
-    )
-    decay: float = field(
-        default=0.1, metadata=option("morris_monaghan: alpha decays on the time scale h / (decay c)", check=positive)
-    )
+            choices=VISCOSITY_SWITCHES,)
+    alpha_min: float = option(0.1, "morris_monaghan: floor of the time-dependent alpha", check=at_least(0.0))
+    decay: float = option(0.1, "morris_monaghan: alpha decays on the time scale h / (decay c)", check=positive)
 
 
-@dataclass(frozen=True)
-class ConductivityConfig:
-    alpha: float = field(
-        default=1.0, metadata=option("alpha_u of Price (2008): strength of the thermal-energy diffusion", check=positive)
-    )
+class ConductivityConfig(Table):
+    alpha: float = option(1.0, "alpha_u of Price (2008): strength of the thermal-energy diffusion", check=positive)
 
 
-@dataclass(frozen=True)
-class GravityConfig:
-    external: str = field(
-        default="none",
-        metadata=option("external field: none, uniform (g) or point_mass (point_mass at point_position)",
-                        choices=EXTERNAL_FIELDS),
-    )
-    g: tuple[float, ...] = field(
-        default=(), metadata=option("uniform: the field vector, one component per axis", unit="length/time^2")
-    )
-    point_mass: float = field(default=1.0, metadata=option("point_mass: its mass M", unit="mass", check=positive))
-    point_position: tuple[float, ...] = field(
-        default=(), metadata=option("point_mass: its position, one component per axis", unit="length")
-    )
-    self_gravity: bool = field(
-        default=False,
-        metadata=option("self-gravity of the particles (solver: `method`); open boundaries only"),
-    )
-    G: float = field(default=1.0, metadata=option("gravitational constant", check=positive))
-    softening: float = field(
-        default=0.01,
-        metadata=option("softening length eps (Plummer) or h (kernel); also in dt <= C sqrt(eps / |a|)",
-                        unit="length", check=positive),
-    )
-    softening_kind: str = field(
-        default="plummer",
-        metadata=option("plummer: -Gm / sqrt(r^2 + eps^2); kernel: cubic spline softened potential "
-                        "(Price & Monaghan 2007), Newtonian beyond 2 eps", choices=SOFTENING_KINDS),
-    )
-    dt_factor: float = field(default=0.3, metadata=option("C in dt <= C sqrt(eps / |a_i|)", check=positive))
-    method: str = field(
-        default="direct",
-        metadata=option("self-gravity solver: direct (exact sum, O(N^2)) or tree (Barnes-Hut octree rebuilt on the "
+class GravityConfig(Table):
+    external: str = option("none", "external field: none, uniform (g) or point_mass (point_mass at point_position)",
+                        choices=EXTERNAL_FIELDS)
+    g: tuple[float, ...] = option((), "uniform: the field vector, one component per axis", unit="length/time^2")
+    point_mass: float = option(1.0, "point_mass: its mass M", unit="mass", check=positive)
+    point_position: tuple[float, ...] = option((), "point_mass: its position, one component per axis", unit="length")
+    self_gravity: bool = option(False, "self-gravity of the particles (solver: `method`); open boundaries only")
+    G: float = option(1.0, "gravitational constant", check=positive)
+    softening: float = option(0.01, "softening length eps (Plummer) or h (kernel); also in dt <= C sqrt(eps / |a|)",
+                        unit="length", check=positive)
+    softening_kind: str = option("plummer", "plummer: -Gm / sqrt(r^2 + eps^2); kernel: cubic spline softened potential "
+                        "(Price & Monaghan 2007), Newtonian beyond 2 eps", choices=SOFTENING_KINDS)
+    dt_factor: float = option(0.3, "C in dt <= C sqrt(eps / |a_i|)", check=positive)
+    method: str = option("direct", "self-gravity solver: direct (exact sum, O(N^2)) or tree (Barnes-Hut octree rebuilt on the "
                         "device each evaluation, O(N log N), monopole + quadrupole; 2D and 3D)",
-                        choices=GRAVITY_METHODS),
-    )
-    opening_angle: float = field(
-        default=DEFAULT_OPENING_ANGLE,
-        metadata=option("tree: theta; a node is used whole when |x - c| > b_max / theta (b_max: centre of mass to "
+                        choices=GRAVITY_METHODS)
+    opening_angle: float = option(DEFAULT_OPENING_ANGLE, "tree: theta; a node is used whole when |x - c| > b_max / theta (b_max: centre of mass to "
                         "farthest corner of its box). Measured on Plummer spheres of 8e3-3.2e4 particles: RMS force "
                         "error 0.3-0.7 % at 0.5, 0.05-0.08 % at 0.3 (2-2.5 times the cost)",
-                        check=in_range(0.0, 1.0, lo_open=True)),
-    )
+                        check=in_range(0.0, 1.0, lo_open=True))
 
 
-@dataclass(frozen=True)
-class PhysicsConfig:
-    viscosity: ViscosityConfig | None = field(
-        default=None, metadata=option("artificial viscosity; the table's presence enables it")
-    )
-    conductivity: ConductivityConfig | None = field(
-        default=None,
-        metadata=option("artificial conductivity at contact discontinuities (Price 2008); presence enables it"),
-    )
-    gravity: GravityConfig | None = field(
-        default=None, metadata=option("gravity: external field and/or self-gravity; the table's presence enables it")
-    )
+class PhysicsConfig(Table):
+    viscosity: ViscosityConfig | None = option(None, "artificial viscosity; the table's presence enables it")
+    conductivity: ConductivityConfig | None = option(None, "artificial conductivity at contact discontinuities (Price 2008); presence enables it")
+    gravity: GravityConfig | None = option(None, "gravity: external field and/or self-gravity; the table's presence enables it")
 
 
-@dataclass(frozen=True)
-class IntegratorConfig:
-    scheme: str = field(
-        default="auto",
-        metadata=option("auto: leapfrog without viscosity, rk2 with it", choices=("auto",) + INTEGRATORS),
-    )
+class IntegratorConfig(Table):
+    scheme: str = option("auto", "auto: leapfrog without viscosity, rk2 with it", choices=("auto",) + INTEGRATORS)
 
 
-@dataclass(frozen=True)
-class TimeConfig:
-    t_end: float = field(default=REQUIRED, metadata=option("end time of the run", unit="time", check=positive))
-    cfl: float = field(
-        default=0.25,
-        metadata=option("Courant number C in dt = C min_i h_i / v_sig,i", check=in_range(0.0, 10.0, lo_open=True)),
-    )
-    dt: float | None = field(
-        default=None, metadata=option("fixed time step instead of the CFL criterion", unit="time", check=positive)
-    )
+class TimeConfig(Table):
+    t_end: float = option(REQUIRED, "end time of the run", unit="time", check=positive)
+    cfl: float = option(0.25, "Courant number C in dt = C min_i h_i / v_sig,i", check=in_range(0.0, 10.0, lo_open=True))
+    dt: float | None = option(None, "fixed time step instead of the CFL criterion", unit="time", check=positive)
 
 
-@dataclass(frozen=True)
-class OutputConfig:
-    interval: float | None = field(
-        default=None,
-        metadata=option("simulated time between snapshots (default: t_end / 10)", unit="time", check=positive),
-    )
-    directory: str = field(
-        default="", metadata=option("run directory (default: runs/<config name>); --out overrides it")
-    )
-    checkpoint_interval: float | None = field(
-        default=None,
-        metadata=option(
-            "simulated time between restart checkpoints in <run>/checkpoints (default: at every snapshot; "
+class OutputConfig(Table):
+    interval: float | None = option(None, "simulated time between snapshots (default: t_end / 10)", unit="time", check=positive)
+    directory: str = option("", "run directory (default: runs/<config name>); --out overrides it")
+    checkpoint_interval: float | None = option(None, "simulated time between restart checkpoints in <run>/checkpoints (default: at every snapshot; "
             "0: none by simulated time); taken between batches, never shortening a step",
-            unit="time", check=at_least(0.0),
-        ),
-    )
-    checkpoint_wall_seconds: float | None = field(
-        default=None,
-        metadata=option("also checkpoint when this much wall-clock time passed since the last one", unit="s",
-                        check=positive),
-    )
+            unit="time", check=at_least(0.0),)
+    checkpoint_wall_seconds: float | None = option(None, "also checkpoint when this much wall-clock time passed since the last one", unit="s",
+                        check=positive)
 
 
-@dataclass(frozen=True)
-class RunConfig:
-    device: str = field(default="auto", metadata=option("auto (CUDA if present, else CPU), cpu, cuda, cuda:N"))
-    precision: str = field(default="float32", metadata=option("floating-point precision of all state", choices=PRECISIONS))
-    sort_interval: int = field(
-        default=25, metadata=option("reorder particles by grid cell every N steps (0: never)", check=at_least(0))
-    )
-    check_interval: int = field(
-        default=16,
-        metadata=option("steps between host checks (clock read and NaN guard)", check=at_least(1)),
-    )
-    graph: str = field(
-        default="auto",
-        metadata=option("replay each step as a captured Warp graph (less launch overhead): auto = on for CUDA",
-                        choices=GRAPH_MODES),
-    )
-    grid_cells_per_radius: int = field(
-        default=1,
-        metadata=option("neighbour-grid cells per interaction radius: finer cells test fewer candidate pairs "
-                        "but visit more cells", choices=(1, 2, 3)),
-    )
+class RunConfig(Table):
+    device: str = option("auto", "auto (CUDA if present, else CPU), cpu, cuda, cuda:N", check=DEVICE_NAME)
+    precision: str = option("float32", "floating-point precision of all state", choices=PRECISIONS)
+    sort_interval: int = option(25, "reorder particles by grid cell every N steps (0: never)", check=at_least(0))
+    check_interval: int = option(16, "steps between host checks (clock read and NaN guard)", check=at_least(1))
+    graph: str = option("auto", "replay each step as a captured Warp graph (less launch overhead): auto = on for CUDA",
+                        choices=GRAPH_MODES)
+    grid_cells_per_radius: int = option(1, "neighbour-grid cells per interaction radius: finer cells test fewer candidate pairs "
+                        "but visit more cells", choices=(1, 2, 3))
 
 
-@dataclass(frozen=True)
-class Tables:
+class Tables(Table):
     """Every table except [scene], which scene.type selects."""
 
-    eos: EosConfig = field(default=EosConfig(), metadata=option("equation of state"))
-    smoothing: SmoothingConfig = field(default=SmoothingConfig(), metadata=option("smoothing kernel and length"))
-    physics: PhysicsConfig = field(default=PhysicsConfig(), metadata=option("optional physics terms"))
-    integrator: IntegratorConfig = field(default=IntegratorConfig(), metadata=option("time integrator"))
-    time: TimeConfig = field(default=REQUIRED, metadata=option("time span and step"))
-    output: OutputConfig = field(default=OutputConfig(), metadata=option("snapshots"))
-    run: RunConfig = field(default=RunConfig(), metadata=option("device and execution"))
+    eos: EosConfig = option(EosConfig(), "equation of state")
+    smoothing: SmoothingConfig = option(SmoothingConfig(), "smoothing kernel and length")
+    physics: PhysicsConfig = option(PhysicsConfig(), "optional physics terms")
+    integrator: IntegratorConfig = option(IntegratorConfig(), "time integrator")
+    time: TimeConfig = option(REQUIRED, "time span and step")
+    output: OutputConfig = option(OutputConfig(), "snapshots")
+    run: RunConfig = option(RunConfig(), "device and execution")
 
 
-@dataclass(frozen=True)
-class Config:
-    scene_type: str
-    scene: Any
-    eos: EosConfig
-    smoothing: SmoothingConfig
-    physics: PhysicsConfig
-    integrator: IntegratorConfig
-    time: TimeConfig
-    output: OutputConfig
-    run: RunConfig
-    name: str = "run"
-    """The config file's stem, used for the default run directory."""
+SceneTable = Annotated[Union[tuple(scene.config_class for scene in SCENES.values())], Field(discriminator="type")]
+"""The [scene] table: scene.type picks the scene's own table (a discriminated union)."""
+
+
+class Config(Tables):
+    """A whole validated config: the [scene] table and every other table."""
+
+    scene: SceneTable = option(REQUIRED, "the scene; scene.type selects its table")
+    _name: str = PrivateAttr("run")
+
+    @property
+    def name(self) -> str:
+        """The config file's stem, used for the default run directory."""
+        return self._name
+
+    @property
+    def scene_type(self) -> str:
+        return self.scene.type
 
     @property
     def output_interval(self) -> float:
@@ -301,16 +207,14 @@ class Config:
 
     def to_dict(self) -> dict:
         """The resolved config (every default filled in), ready for TOML."""
-        tables = Tables(self.eos, self.smoothing, self.physics, self.integrator, self.time, self.output, self.run)
-        out = {"scene": {"type": self.scene_type, **to_dict(self.scene)}}
-        out.update(to_dict(tables))
+        scene = to_dict(self.scene)
+        out = {"scene": {"type": scene.pop("type"), **scene}}
+        out.update({name: value for name, value in to_dict(self).items() if name != "scene"})
         return out
 
 
 def load_config(source, overrides=(), device: str | None = None, precision: str | None = None) -> Config:
     """Parse a config from a TOML path or a dict, apply `--set` overrides and CLI flags, validate it all."""
-    from .scenes import SCENES
-
     if isinstance(source, Config):
         data = source.to_dict()
         name = source.name
@@ -339,30 +243,6 @@ def load_config(source, overrides=(), device: str | None = None, precision: str 
         set_dotted(data, "run.device", device)
     if precision is not None:
         set_dotted(data, "run.precision", precision)
-
-    scene_data = data.pop("scene", None)
-    if scene_data is None:
-        raise ConfigError("scene", REQUIRED, "a [scene] table", message="config table 'scene' is required")
-    if not isinstance(scene_data, dict):
-        raise ConfigError("scene", scene_data, "expected a table")
-    scene_data = dict(scene_data)
-    scene_type = scene_data.pop("type", None)
-    if scene_type not in SCENES:
-        allowed = "must be one of " + ", ".join(repr(s) for s in SCENES)
-        if scene_type is None:
-            raise ConfigError("scene.type", REQUIRED, allowed, message=f"config key 'scene.type' is required: {allowed}")
-        raise ConfigError("scene.type", scene_type, allowed)
-    scene_cls = SCENES[scene_type].config_class
-    scene = parse(scene_cls, scene_data, prefix="scene")
-    tables = parse(Tables, data)
-    config = Config(scene_type=scene_type, scene=scene, name=name,
-                    **{f.name: getattr(tables, f.name) for f in dataclasses.fields(Tables)})
-    _check_device(config.run.device)
+    config = parse(Config, data)
+    config._name = name
     return config
-
-
-def _check_device(device: str):
-    import re
-
-    if not (device in ("auto", "cpu", "cuda") or re.fullmatch(r"cuda:\d+", device)):
-        raise ConfigError("run.device", device, "must be auto, cpu, cuda or cuda:N")

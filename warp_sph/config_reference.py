@@ -13,11 +13,7 @@ so ``tests/test_config_docs.py`` can require the committed file to equal :func:`
 
 from __future__ import annotations
 
-import dataclasses
-import inspect
 import re
-import types
-import typing
 from pathlib import Path
 from typing import Any
 
@@ -25,7 +21,7 @@ import tomli_w
 
 from . import schema
 
-__all__ = ["DEFAULT_PATH", "check_text", "field_metadata", "generate", "sections", "write"]
+__all__ = ["DEFAULT_PATH", "check_text", "generate", "sections", "write"]
 
 DEFAULT_PATH = Path("docs") / "config_reference.md"
 
@@ -60,52 +56,7 @@ def _toml(value: Any) -> str:
 
 def check_text(check) -> str:
     """Readable text of a schema value check (``positive`` -> ``> 0``, ``at_least(1)`` -> ``>= 1``)."""
-    if check is None:
-        return ""
-    if check is schema.positive:
-        return "> 0"
-    if check is schema.increasing:
-        return "strictly increasing"
-    if check is schema.all_positive:
-        return "every element > 0"
-    qualname = getattr(check, "__qualname__", "")
-    try:
-        captured = inspect.getclosurevars(check).nonlocals
-    except TypeError:
-        captured = {}
-    if qualname.startswith("at_least.") and "x" in captured:
-        return f">= {captured['x']!r}"
-    if qualname.startswith("greater_than.") and "x" in captured:
-        return f"> {captured['x']!r}"
-    if qualname.startswith("in_range.") and "text" in captured:
-        return str(captured["text"]).removeprefix("must be ")
-    doc = inspect.getdoc(check)
-    if doc:
-        return doc.splitlines()[0].rstrip(".")
-    return f"checked by `{getattr(check, '__name__', qualname) or check!r}`"
-
-
-def _table_type(hint: Any) -> type | None:
-    origin = typing.get_origin(hint)
-    if origin is typing.Union or origin is types.UnionType:
-        args = [a for a in typing.get_args(hint) if a is not type(None)]
-        hint = args[0] if len(args) == 1 else hint
-    return hint if isinstance(hint, type) and dataclasses.is_dataclass(hint) else None
-
-
-def field_metadata(cls: type, prefix: str = "") -> dict[str, Any]:
-    """Dotted key -> the field's ``option(...)`` metadata, for every key of a schema table (depth first)."""
-    out: dict[str, Any] = {}
-    hints = typing.get_type_hints(cls)
-    for f in dataclasses.fields(cls):
-        if not f.init:
-            continue
-        key = f"{prefix}.{f.name}" if prefix else f.name
-        out[key] = f.metadata
-        sub = _table_type(hints[f.name])
-        if sub is not None:
-            out.update(field_metadata(sub, key))
-    return out
+    return "" if check is None else check.text
 
 
 def _default_text(row: dict) -> str:
@@ -119,14 +70,14 @@ def _default_text(row: dict) -> str:
     return f"`{_toml(default)}`"
 
 
-def _allowed_text(row: dict, meta) -> str:
+def _allowed_text(row: dict) -> str:
     parts = []
     if row["choices"] is not None:
         parts.append("one of " + ", ".join(f"`{_toml(c)}`" for c in row["choices"]))
-    text = check_text(meta.get("check"))
+    text = check_text(row["check"])
     if text:
         parts.append(text)
-    if meta.get("allow_inf"):
+    if row["allow_inf"]:
         parts.append("`inf` allowed")
     return "; ".join(parts)
 
@@ -136,14 +87,13 @@ def _cell(text: str) -> str:
     return re.sub(r"<(?=[A-Za-z/!?])", "&lt;", text.replace("|", "\\|").replace("\n", " "))
 
 
-def _key_table(rows: list[dict], metadata: dict[str, Any]) -> list[str]:
+def _key_table(rows: list[dict]) -> list[str]:
     lines = ["| key | type | default | unit | allowed | description |", "| --- | --- | --- | --- | --- | --- |"]
     for row in rows:
-        meta = metadata.get(row["key"], {})
         doc = row["doc"]
         if row["type"] == "table" and row["default"] is None:
             doc = f"optional table, absent by default: {doc}" if doc else "optional table, absent by default"
-        cells = [f"`{row['key']}`", row["type"], _default_text(row), row["unit"], _allowed_text(row, meta), doc]
+        cells = [f"`{row['key']}`", row["type"], _default_text(row), row["unit"], _allowed_text(row), doc]
         lines.append("| " + " | ".join(_cell(c) for c in cells) + " |")
     return lines
 
@@ -151,22 +101,19 @@ def _key_table(rows: list[dict], metadata: dict[str, Any]) -> list[str]:
 def sections() -> list[dict]:
     """The reference's sections in order: ``{"title", "scene_type" (None for the common tables), "rows"}``.
 
-    ``rows`` are :func:`warp_sph.schema.describe` rows (each key once per section) with the
-    metadata merged in under ``"meta"``.
+    ``rows`` are :func:`warp_sph.schema.describe` rows, each key once per section.
     """
     from .config import Tables
     from .scenes import SCENES
 
     out = []
     common = schema.describe(Tables)
-    common_meta = field_metadata(Tables)
     for top in (r for r in common if "." not in r["key"]):
         name = top["key"]
-        rows = [dict(r, meta=common_meta[r["key"]]) for r in common if r["key"].startswith(name + ".")]
+        rows = [r for r in common if r["key"].startswith(name + ".")]
         out.append({"title": name, "scene_type": None, "table": top, "rows": rows})
     for scene in SCENES.values():
-        scene_meta = field_metadata(scene.config_class, "scene")
-        rows = [dict(r, meta=scene_meta[r["key"]]) for r in schema.describe(scene.config_class, "scene")]
+        rows = [r for r in schema.describe(scene.config_class, "scene") if r["key"] != "scene.type"]
         out.append({"title": "scene", "scene_type": scene.name, "table": None, "rows": rows,
                     "description": scene.description})
     return out
@@ -195,14 +142,16 @@ def generate() -> str:
         "unit": "",
         "doc": "the scene type; selects the keys below",
         "choices": tuple(SCENES),
+        "check": None,
+        "allow_inf": False,
     }
-    lines += _key_table([type_row], {"scene.type": {}})
+    lines += _key_table([type_row])
     lines.append("")
     for s in scenes:
         lines.append(f'### scene.type = "{s["scene_type"]}"\n')
         lines.append(f"{s['description']}.\n")
         if s["rows"]:
-            lines += _key_table(s["rows"], {r["key"]: r["meta"] for r in s["rows"]})
+            lines += _key_table(s["rows"])
         else:
             lines.append("No further keys.")
         lines.append("")
@@ -212,7 +161,7 @@ def generate() -> str:
         status = "required" if top["default"] == "required" else "optional"
         lines.append(f"## {s['title']}\n")
         lines.append(f"`[{s['title']}]` ({status}): {top['doc']}.\n")
-        lines += _key_table(s["rows"], {r["key"]: r["meta"] for r in s["rows"]})
+        lines += _key_table(s["rows"])
         lines.append("")
     return "\n".join(lines).rstrip("\n") + "\n"
 

@@ -50,7 +50,7 @@ def solver_options(config: Config) -> SolverOptions:
         h_tolerance=config.smoothing.tolerance,
         h_iterations=config.smoothing.max_iterations,
         gravity=None if config.physics.gravity is None
-        else GravityOptions(**dataclasses.asdict(config.physics.gravity)),
+        else GravityOptions(**config.physics.gravity.model_dump()),
     )
 
 

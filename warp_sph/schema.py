@@ -1,56 +1,65 @@
-"""Strict, declarative schema engine for warp_sph TOML configs.
+"""The config engine: strict pydantic v2 models with warp_sph's messages and reference rows.
 
-A config table is a frozen dataclass whose fields carry ``option(...)``
-metadata (doc, unit, allowed choices, a value check).  ``parse`` walks a dict
-loaded from TOML against such a dataclass and builds the instance, refusing
-anything it does not understand: unknown keys, missing required keys, wrong
-types (no bool-for-number, no float-for-int), non-finite floats, values
-outside their choices or failing their check.
+A config table is a :class:`Table`, a pydantic model that is strict (no bool for a number, no
+float for an integer, no string for anything else; an integer is accepted for a float), refuses
+unknown keys (``extra="forbid"``), non-finite floats and is frozen. Its fields are declared with
+:func:`option`, which carries the doc string, the unit, the allowed choices and a value
+:class:`Check` (``positive``, ``at_least(x)``, ``in_range(...)``, ...) that both validates and
+documents itself::
 
-Strictness is the point: a silently ignored typo (``viscosty``) or a
-truthy ``1`` where a float was meant produces a simulation that runs and is
-wrong.  Every failure is a ``ConfigError`` whose message names the full
-dotted key, the offending value and what is allowed, e.g.::
+    class ViscosityConfig(Table):
+        alpha: float = option(1.0, "linear (bulk) coefficient", check=at_least(0.0))
+
+:func:`parse` validates a dict (loaded from TOML) against a table and turns pydantic's first error
+into a :class:`ConfigError` whose message names the full dotted key, the offending value and what
+is allowed, e.g.::
 
     config key 'scene.left.density' = -1.0: must be > 0
     unknown config key 'physics.viscosty': did you mean 'physics.viscosity'?
 
-``to_dict`` is the inverse of ``parse`` (for writing the resolved config
-next to a run), ``set_dotted`` applies ``--set a.b=VALUE`` overrides,
-``load_toml`` reads files with file-naming errors and ``describe`` lists
-every key for generated reference docs.  Cross-field constraints are left
-to the table authors, who can raise ``ConfigError(key, value, allowed)``.
+Strictness is the point: a silently ignored typo (``viscosty``) or a truthy ``1`` where a float was
+meant produces a simulation that runs and is wrong. Cross-field constraints are model validators
+that raise :func:`invalid` (one key, its value and what is allowed).
+
+:func:`to_dict` is the inverse of :func:`parse` (the resolved config written next to a run),
+:func:`describe` lists every key for the generated reference (``warp-sph docs``),
+:func:`set_dotted` applies ``--set a.b=VALUE`` overrides and :func:`load_toml` reads files with
+file-naming errors.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import difflib
 import math
 import tomllib
 import types
 import typing
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic_core import PydanticCustomError, PydanticUndefined
+
 __all__ = [
     "REQUIRED",
+    "Check",
     "ConfigError",
-    "option",
-    "positive",
+    "Table",
+    "all_positive",
     "at_least",
+    "describe",
     "greater_than",
     "in_range",
     "increasing",
-    "all_positive",
-    "parse",
-    "to_dict",
-    "set_dotted",
+    "invalid",
     "load_toml",
-    "describe",
+    "option",
+    "parse",
+    "positive",
+    "set_dotted",
+    "to_dict",
 ]
-
-Check = Callable[[Any], "str | None"]
 
 
 class _Required:
@@ -72,16 +81,15 @@ class _Required:
 
 
 REQUIRED: Any = _Required()
-"""Field default meaning "the config must give this key"."""
+"""Default of a key the config must give; also the ``value`` of the error when it is missing."""
 
 
 class ConfigError(ValueError):
     """A config value was rejected.
 
-    ``key`` is the dotted key (or ``"<file>"`` for file-level problems),
-    ``value`` the rejected value and ``allowed`` the text saying what would
-    have been accepted.  ``message`` overrides the standard
-    ``config key 'k' = v: allowed`` wording.
+    ``key`` is the dotted key (or ``"<file>"`` for file-level problems), ``value`` the rejected
+    value and ``allowed`` the text saying what would have been accepted. ``message`` overrides the
+    standard ``config key 'k' = v: allowed`` wording.
     """
 
     def __init__(self, key: str, value: Any, allowed: str, *, message: str | None = None):
@@ -100,146 +108,172 @@ def _show(value: Any) -> str:
 
 
 # --------------------------------------------------------------------------
-# field metadata and checks
+# checks
 
-def option(
-    doc: str,
-    *,
-    unit: str = "",
-    choices: tuple | None = None,
-    check: Check | None = None,
-    allow_inf: bool = False,
-) -> dict:
-    """Metadata for ``dataclasses.field(metadata=...)`` describing one key.
 
-    ``check(value)`` runs after type coercion and returns ``None`` when the
-    value is fine, else the "allowed" text (e.g. ``"must be > 0"``).
+@dataclass(frozen=True)
+class Check:
+    """A value check that documents itself: ``text`` is what the reference shows ("> 0"), the
+    error says ``message`` (default "must be " + text) when ``test(value)`` is false."""
+
+    text: str
+    test: Callable[[Any], bool]
+    message: str | None = None
+
+    def __call__(self, value: Any) -> str | None:
+        """None if the value passes, else the "allowed" text of the error."""
+        return None if self.test(value) else (self.message or f"must be {self.text}")
+
+
+positive = Check("> 0", lambda value: value > 0)
+increasing = Check("strictly increasing", lambda value: all(a < b for a, b in zip(value, value[1:])))
+all_positive = Check("every element > 0", lambda value: all(v > 0 for v in value), "all elements must be > 0")
+
+
+def at_least(x: float) -> Check:
+    return Check(f">= {x!r}", lambda value: value >= x)
+
+
+def greater_than(x: float) -> Check:
+    return Check(f"> {x!r}", lambda value: value > x)
+
+
+def in_range(lo: float, hi: float, lo_open: bool = False, hi_open: bool = False) -> Check:
+    text = f"in {'(' if lo_open else '['}{lo!r}, {hi!r}{')' if hi_open else ']'}"
+
+    def test(value):
+        return (value > lo if lo_open else value >= lo) and (value < hi if hi_open else value <= hi)
+
+    return Check(text, test)
+
+
+# --------------------------------------------------------------------------
+# tables
+
+
+def option(default: Any, doc: str, *, unit: str = "", choices: tuple | None = None, check: Check | None = None,
+           allow_inf: bool = False) -> Any:
+    """A table field: its default (or REQUIRED), doc string, unit, allowed choices and value check.
+
     ``allow_inf`` lets a float key take ``inf``/``-inf`` (never ``nan``).
     """
     if choices is not None:
         choices = tuple(choices)
         if not choices:
             raise TypeError("option(): choices must not be empty")
-    if check is not None and not callable(check):
-        raise TypeError(f"option(): check must be callable, got {check!r}")
-    return {"doc": doc, "unit": unit, "choices": choices, "check": check, "allow_inf": bool(allow_inf)}
+    if check is not None and not isinstance(check, Check):
+        raise TypeError(f"option(): check must be a schema.Check, got {check!r}")
+    extra = {"unit": unit, "choices": choices, "check": check, "allow_inf": bool(allow_inf)}
+    return Field(PydanticUndefined if default is REQUIRED else default, description=doc, json_schema_extra=extra,
+                 allow_inf_nan=True if allow_inf else None)
 
 
-def _num(x: float) -> str:
-    return repr(x)
+def _meta(field) -> dict:
+    return field.json_schema_extra or {}
 
 
-def positive(value: Any) -> str | None:
-    """Check: value > 0 (use directly as ``check=positive``)."""
-    return None if value > 0 else "must be > 0"
+class Table(BaseModel):
+    """Base of every config table: strict types, no unknown keys, finite floats, frozen."""
+
+    model_config = ConfigDict(strict=True, extra="forbid", frozen=True, allow_inf_nan=False, defer_build=True)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _lists_to_tuples(cls, data: Any) -> Any:
+        # TOML arrays arrive as lists; list-valued keys are tuples (hashable, frozen).
+        if isinstance(data, dict):
+            return {key: tuple(value) if isinstance(value, list) else value for key, value in data.items()}
+        return data
+
+    @field_validator("*", mode="after")
+    @classmethod
+    def _check_value(cls, value: Any, info) -> Any:
+        meta = _meta(cls.model_fields[info.field_name])
+        if value is None:
+            return value
+        if meta.get("allow_inf") and isinstance(value, float) and math.isnan(value):
+            raise PydanticCustomError("config_check", "{allowed}", {"allowed": "must be finite"})
+        choices = meta.get("choices")
+        if choices is not None and value not in choices:
+            allowed = "must be one of " + ", ".join(repr(c) for c in choices)
+            raise PydanticCustomError("config_check", "{allowed}", {"allowed": allowed})
+        check = meta.get("check")
+        if check is not None:
+            error = check(value)
+            if error is not None:
+                raise PydanticCustomError("config_check", "{allowed}", {"allowed": error})
+        return value
 
 
-def at_least(x: float) -> Check:
-    """Check factory: value >= x."""
-
-    def check(value: Any) -> str | None:
-        return None if value >= x else f"must be >= {_num(x)}"
-
-    return check
-
-
-def greater_than(x: float) -> Check:
-    """Check factory: value > x."""
-
-    def check(value: Any) -> str | None:
-        return None if value > x else f"must be > {_num(x)}"
-
-    return check
-
-
-def in_range(lo: float, hi: float, lo_open: bool = False, hi_open: bool = False) -> Check:
-    """Check factory: lo <= value <= hi, with either end optionally open."""
-    text = f"must be in {'(' if lo_open else '['}{_num(lo)}, {_num(hi)}{')' if hi_open else ']'}"
-
-    def check(value: Any) -> str | None:
-        lo_ok = value > lo if lo_open else value >= lo
-        hi_ok = value < hi if hi_open else value <= hi
-        return None if lo_ok and hi_ok else text
-
-    return check
-
-
-def increasing(value: Any) -> str | None:
-    """Check for tuples: strictly increasing elements."""
-    ok = all(a < b for a, b in zip(value, value[1:]))
-    return None if ok else "must be strictly increasing"
-
-
-def all_positive(value: Any) -> str | None:
-    """Check for tuples: every element > 0."""
-    return None if all(v > 0 for v in value) else "all elements must be > 0"
+def invalid(field: str, value: Any, allowed: str) -> PydanticCustomError:
+    """The error a table's cross-field validator raises: key `field` (relative to the table) is bad."""
+    return PydanticCustomError("config_invalid", "{allowed}", {"field": field, "value": value, "allowed": allowed})
 
 
 # --------------------------------------------------------------------------
-# type handling
+# types
+
 
 _SCALARS = (float, int, str, bool)
-_NOUN = {float: "a number", int: "an integer", str: "a string", bool: "a boolean"}
+_NOUN = {float: "a number", int: "an integer", str: "a string", bool: "a boolean (true/false)"}
 _PLURAL = {float: "numbers", int: "integers", str: "strings", bool: "booleans"}
 _NAME = {float: "float", int: "int", str: "string", bool: "bool"}
 
 
-def _hints(cls: type) -> dict[str, Any]:
-    if not (isinstance(cls, type) and dataclasses.is_dataclass(cls)):
-        raise TypeError(f"schema tables must be dataclasses, got {cls!r}")
-    try:
-        return typing.get_type_hints(cls)
-    except NameError as exc:
-        raise TypeError(f"cannot resolve annotations of {cls.__qualname__}: {exc}") from None
-
-
-def _fields(cls: type) -> list[tuple[dataclasses.Field, Any]]:
-    hints = _hints(cls)
-    # init=False fields are computed, not configured.
-    return [(f, hints[f.name]) for f in dataclasses.fields(cls) if f.init]
-
-
 def _split_optional(tp: Any) -> tuple[Any, bool]:
-    """Return (inner type, is_optional) for ``X | None``."""
+    """(inner type, is_optional) for ``X | None``."""
     origin = typing.get_origin(tp)
     if origin is typing.Union or origin is types.UnionType:
         args = [a for a in typing.get_args(tp) if a is not type(None)]
-        if len(args) == 1 and len(typing.get_args(tp)) == 2:
+        if len(args) == 1:
             return args[0], True
-        raise TypeError(f"unsupported schema type {tp!r}: only 'X | None' unions are allowed")
     return tp, False
 
 
+def _field_type(field) -> tuple[Any, dict[str, type] | None]:
+    """(type without None, tag -> model of a discriminated union on ``type`` or None) of a field."""
+    tp, _ = _split_optional(field.annotation)
+    if field.discriminator is None:
+        return tp, None
+    members = {}
+    for model in typing.get_args(tp):
+        members[typing.get_args(model.model_fields["type"].annotation)[0]] = model
+    return tp, members
+
+
+def _is_table(tp: Any) -> bool:
+    return isinstance(tp, type) and issubclass(tp, BaseModel)
+
+
 def _tuple_spec(tp: Any) -> tuple[tuple, bool] | None:
-    """For ``tuple[...]`` return (element types, variable_length), else None."""
+    """For ``tuple[...]``: (element types, variable length), else None."""
     if typing.get_origin(tp) is not tuple:
         return None
     args = typing.get_args(tp)
     if len(args) == 2 and args[1] is Ellipsis:
-        elems, variable = (args[0],), True
-    else:
-        elems, variable = args, False
-    if not elems or any(e not in _SCALARS for e in elems):
-        raise TypeError(f"unsupported schema type {tp!r}: tuples must hold float/int/str/bool")
-    return elems, variable
+        return (args[0],), True
+    return args, False
 
 
-def _is_table(tp: Any) -> bool:
-    return isinstance(tp, type) and dataclasses.is_dataclass(tp)
-
-
-def _tuple_expected(elems: tuple, variable: bool) -> str:
-    if variable:
-        return f"expected a list of {_PLURAL[elems[0]]}"
-    if len(set(elems)) == 1:
-        n = len(elems)
-        noun = _PLURAL[elems[0]] if n != 1 else _NOUN[elems[0]].split(" ", 1)[1]
-        return f"expected a list of {n} {noun}"
-    return "expected a list [" + ", ".join(_NAME[e] for e in elems) + "]"
+def _expected(tp: Any) -> str:
+    """What a value of type `tp` must look like, as the error says it."""
+    if _is_table(tp) or typing.get_origin(tp) in (typing.Union, types.UnionType):
+        return "expected a table"
+    spec = _tuple_spec(tp)
+    if spec is not None:
+        elems, variable = spec
+        if variable:
+            return f"expected a list of {_PLURAL[elems[0]]}"
+        if len(set(elems)) == 1:
+            n = len(elems)
+            noun = _PLURAL[elems[0]] if n != 1 else _NOUN[elems[0]].split(" ", 1)[1]
+            return f"expected a list of {n} {noun}"
+        return "expected a list [" + ", ".join(_NAME[e] for e in elems) + "]"
+    return f"expected {_NOUN[tp]}"
 
 
 def _type_text(tp: Any) -> str:
-    if _is_table(tp):
+    if _is_table(tp) or typing.get_origin(tp) in (typing.Union, types.UnionType):
         return "table"
     spec = _tuple_spec(tp)
     if spec is not None:
@@ -250,6 +284,8 @@ def _type_text(tp: Any) -> str:
             n = len(elems)
             return f"list of {n} {_NAME[elems[0]]}{'s' if n != 1 else ''}"
         return "list [" + ", ".join(_NAME[e] for e in elems) + "]"
+    if typing.get_origin(tp) is typing.Literal:
+        return _NAME[type(typing.get_args(tp)[0])]
     if tp in _SCALARS:
         return _NAME[tp]
     raise TypeError(f"unsupported schema type {tp!r}")
@@ -263,170 +299,143 @@ def _join(prefix: str, name: str) -> str:
     return f"{prefix}.{name}" if prefix else name
 
 
-def _coerce_scalar(tp: type, value: Any, allow_inf: bool) -> tuple[Any, str | None]:
-    """Return (coerced value, error text or None)."""
-    # bool is an int subclass: test it first so True never passes as 1.
-    if tp is bool:
-        return value, None if isinstance(value, bool) else "expected a boolean (true/false)"
-    if isinstance(value, bool):
-        return value, f"expected {_NOUN[tp]}"
-    if tp is int:
-        return value, None if isinstance(value, int) else "expected an integer"
-    if tp is float:
-        if not isinstance(value, (int, float)):
-            return value, "expected a number"
-        value = float(value)
-        if math.isnan(value) or (math.isinf(value) and not allow_inf):
-            return value, "must be finite"
-        return value, None
-    if tp is str:
-        return value, None if isinstance(value, str) else "expected a string"
-    raise TypeError(f"unsupported schema type {tp!r}")
+def parse(model: type[Table], data: Any, prefix: str = "") -> Any:
+    """Validate ``data`` against table ``model`` and build the instance.
 
-
-def _parse_value(tp: Any, value: Any, key: str, meta: dict) -> Any:
-    if _is_table(tp):
-        return parse(tp, value, key)
-    allow_inf = meta.get("allow_inf", False)
-    spec = _tuple_spec(tp)
-    if spec is not None:
-        elems, variable = spec
-        expected = _tuple_expected(elems, variable)
-        if not isinstance(value, (list, tuple)):
-            raise ConfigError(key, value, expected)
-        if not variable and len(value) != len(elems):
-            raise ConfigError(key, value, expected)
-        out = []
-        for i, item in enumerate(value):
-            et = elems[0] if variable else elems[i]
-            item, err = _coerce_scalar(et, item, allow_inf)
-            if err is not None:
-                # "must be finite" is more useful than the generic shape text.
-                raise ConfigError(key, value, err if err == "must be finite" else expected)
-            out.append(item)
-        result: Any = tuple(out)
-    else:
-        result, err = _coerce_scalar(tp, value, allow_inf)
-        if err is not None:
-            raise ConfigError(key, value, err)
-    choices = meta.get("choices")
-    if choices is not None and result not in choices:
-        raise ConfigError(key, value, "must be one of " + ", ".join(repr(c) for c in choices))
-    check = meta.get("check")
-    if check is not None:
-        err = check(result)
-        if err is not None:
-            raise ConfigError(key, value, err)
-    return result
-
-
-def _default(f: dataclasses.Field) -> Any:
-    if f.default is not dataclasses.MISSING:
-        return f.default
-    if f.default_factory is not dataclasses.MISSING:
-        return f.default_factory()
-    return REQUIRED
-
-
-def parse(cls: type, data: dict, prefix: str = "") -> Any:
-    """Validate ``data`` against dataclass ``cls`` and build the instance.
-
-    ``prefix`` is the dotted key of ``data`` itself, used in error messages.
-    Raises ``ConfigError`` on the first problem found.
+    ``prefix`` is the dotted key of ``data`` itself, used in error messages. Raises ``ConfigError``
+    for the first problem (an unknown key before any other).
     """
-    fields = _fields(cls)
+    if not _is_table(model):
+        raise TypeError(f"schema tables must be schema.Table models, got {model!r}")
     if not isinstance(data, dict):
         raise ConfigError(prefix or "<root>", data, "expected a table")
-    names = [f.name for f, _ in fields]
-    for name in data:
-        if name not in names:
-            key = _join(prefix, str(name))
+    try:
+        return model.model_validate(data)
+    except ValidationError as exc:
+        errors = exc.errors()
+        unknown = [e for e in errors if e["type"] == "extra_forbidden"]
+        raise _translate(model, data, (unknown or errors)[0], prefix) from None
+
+
+_MISSING = object()
+
+
+def _translate(model: type[Table], data: dict, error: dict, prefix: str) -> ConfigError:
+    """The ConfigError of one pydantic error: walk `loc` through the tables to the field it names."""
+    kind, loc = error["type"], list(error["loc"])
+    key, node, value = prefix, model, data
+    field = None
+    while loc:
+        name = loc.pop(0)
+        if isinstance(name, int):  # an element of a list-valued key: the error is the key's
+            break
+        if kind == "extra_forbidden" and not loc:
+            names = list(node.model_fields)
+            unknown = _join(key, str(name))
             close = difflib.get_close_matches(str(name), names, n=1)
             if close:
-                allowed = f"did you mean '{_join(prefix, close[0])}'?"
+                allowed = f"did you mean '{_join(key, close[0])}'?"
             elif names:
-                allowed = "valid keys: " + ", ".join(f"'{_join(prefix, n)}'" for n in names)
+                allowed = "valid keys: " + ", ".join(f"'{_join(key, n)}'" for n in names)
             else:
                 allowed = "this table takes no keys"
-            raise ConfigError(key, data[name], allowed, message=f"unknown config key '{key}': {allowed}")
-    kwargs = {}
-    for f, hint in fields:
-        key = _join(prefix, f.name)
-        tp, optional = _split_optional(hint)
-        meta = f.metadata
-        # TOML has no null, so None can only come from Python callers: treat as absent.
-        present = f.name in data and not (optional and data[f.name] is None)
-        if present:
-            kwargs[f.name] = _parse_value(tp, data[f.name], key, meta)
+            bad = value.get(name) if isinstance(value, dict) else None
+            return ConfigError(unknown, bad, allowed, message=f"unknown config key '{unknown}': {allowed}")
+        field = node.model_fields[name]
+        key = _join(key, name)
+        value = value.get(name, _MISSING) if isinstance(value, dict) else _MISSING
+        tp, members = _field_type(field)
+        if members is not None and loc and isinstance(loc[0], str) and loc[0] in members:
+            node = members[loc.pop(0)]  # the tag pydantic puts in the location
             continue
-        default = _default(f)
-        if default is REQUIRED:
-            doc = meta.get("doc", "")
-            message = f"config key '{key}' is required" + (f": {doc}" if doc else "")
-            raise ConfigError(key, REQUIRED, doc or "required", message=message)
-        kwargs[f.name] = default
-    return cls(**kwargs)
+        if _is_table(tp) and loc:
+            node = tp
+            continue
+        break
+    if kind == "config_invalid":
+        ctx = error["ctx"]
+        return ConfigError(_join(key, ctx["field"]), ctx["value"], ctx["allowed"])
+    if field is None:
+        return ConfigError(key or "<root>", value, error["msg"])
+    tp, members = _field_type(field)
+    if members is not None and kind in ("union_tag_invalid", "union_tag_not_found"):
+        allowed = "must be one of " + ", ".join(repr(tag) for tag in members)
+        tag_key = _join(key, "type")
+        if kind == "union_tag_not_found":
+            return ConfigError(tag_key, REQUIRED, allowed, message=f"config key '{tag_key}' is required: {allowed}")
+        return ConfigError(tag_key, value.get("type") if isinstance(value, dict) else value, allowed)
+    if kind == "missing" and value is _MISSING:
+        doc = field.description or ""
+        message = f"config key '{key}' is required" + (f": {doc}" if doc else "")
+        return ConfigError(key, REQUIRED, doc or "required", message=message)
+    if kind in ("config_check", "config_invalid"):
+        return ConfigError(key, value, error["ctx"]["allowed"])
+    if kind == "finite_number":
+        return ConfigError(key, value, "must be finite")
+    return ConfigError(key, value, _expected(tp))
 
 
 # --------------------------------------------------------------------------
 # to_dict / describe
 
 
-def _plain(value: Any, key: str) -> Any:
-    if value is REQUIRED:
-        raise ConfigError(key, REQUIRED, "required", message=f"config key '{key}' is required but unset")
-    if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        return to_dict(value, key)
+def _fields(model: type[Table]):
+    for name, field in model.model_fields.items():
+        yield name, field, _field_type(field)[0]
+
+
+def _plain(value: Any) -> Any:
+    if isinstance(value, BaseModel):
+        return to_dict(value)
     if isinstance(value, (tuple, list)):
-        return [_plain(v, key) for v in value]
+        return [_plain(v) for v in value]
     return value
 
 
-def to_dict(instance: Any, prefix: str = "") -> dict:
-    """Plain TOML-ready dict of a parsed table; ``parse(cls, to_dict(x)) == x``.
+def to_dict(instance: Table) -> dict:
+    """Plain TOML-ready dict of a parsed table; ``parse(type(x), to_dict(x)) == x``.
 
-    Tuples become lists; None-valued fields are omitted (TOML has no null,
-    and absence is what parses back to None).
+    Tuples become lists; None-valued keys are omitted (TOML has no null, and absence is what parses
+    back to None).
     """
-    if not dataclasses.is_dataclass(instance) or isinstance(instance, type):
-        raise TypeError(f"to_dict() expects a dataclass instance, got {instance!r}")
+    if not isinstance(instance, BaseModel):
+        raise TypeError(f"to_dict() expects a table instance, got {instance!r}")
     out = {}
-    for f in dataclasses.fields(instance):
-        if not f.init:
-            continue
-        value = getattr(instance, f.name)
-        if value is None:
-            continue
-        out[f.name] = _plain(value, _join(prefix, f.name))
+    for name in type(instance).model_fields:
+        value = getattr(instance, name)
+        if value is not None:
+            out[name] = _plain(value)
     return out
 
 
-def describe(cls: type, prefix: str = "") -> list[dict]:
+def default_of(field) -> Any:
+    """A field's default, or REQUIRED."""
+    return REQUIRED if field.is_required() else field.get_default(call_default_factory=True)
+
+
+def describe(model: type[Table], prefix: str = "") -> list[dict]:
     """One row per key, depth first, for reference docs and doc/schema tests.
 
-    Leaf rows have ``key, type, default, unit, doc, choices``; ``default`` is
-    the TOML-shaped default (tuples as lists) or ``"required"``.  Nested
-    tables also get a row of type ``"table"`` (its doc would otherwise be
-    lost; for optional tables the presence itself is the setting) followed
-    by the rows of their own keys.
+    Leaf rows have ``key, type, default, unit, doc, choices, check, allow_inf``; ``default`` is the
+    TOML-shaped default (tuples as lists) or ``"required"``. Nested tables also get a row of type
+    ``"table"`` (for optional tables the presence itself is the setting) followed by the rows of
+    their own keys.
     """
     rows = []
-    for f, hint in _fields(cls):
-        key = _join(prefix, f.name)
-        tp, _ = _split_optional(hint)
-        meta = f.metadata
-        default = _default(f)
-        shown = "required" if default is REQUIRED else _plain(default, key)
-        rows.append(
-            {
-                "key": key,
-                "type": _type_text(tp),
-                "default": shown,
-                "unit": meta.get("unit", ""),
-                "doc": meta.get("doc", ""),
-                "choices": meta.get("choices"),
-            }
-        )
+    for name, field, tp in _fields(model):
+        key = _join(prefix, name)
+        meta = _meta(field)
+        default = default_of(field)
+        rows.append({
+            "key": key,
+            "type": _type_text(tp),
+            "default": "required" if default is REQUIRED else _plain(default),
+            "unit": meta.get("unit", ""),
+            "doc": field.description or "",
+            "choices": meta.get("choices"),
+            "check": meta.get("check"),
+            "allow_inf": meta.get("allow_inf", False),
+        })
         if _is_table(tp):
             rows.extend(describe(tp, key))
     return rows
@@ -439,12 +448,13 @@ def describe(cls: type, prefix: str = "") -> list[dict]:
 def set_dotted(data: dict, dotted_key: str, raw: str) -> None:
     """Apply a ``--set a.b.c=RAW`` override to a raw config dict in place.
 
-    ``raw`` is read as a TOML value; if that fails it is taken as a bare
-    string, so ``--set scene.type=sod`` needs no shell-escaped quotes.
+    ``raw`` is read as a TOML value; if that fails it is taken as a bare string, so
+    ``--set scene.type=sod`` needs no shell-escaped quotes.
     """
     parts = dotted_key.split(".")
     if not dotted_key or any(not p.strip() for p in parts):
-        raise ConfigError(dotted_key, raw, "not a valid dotted key", message=f"invalid config key '{dotted_key}' in override")
+        raise ConfigError(dotted_key, raw, "not a valid dotted key",
+                          message=f"invalid config key '{dotted_key}' in override")
     parts = [p.strip() for p in parts]
     try:
         parsed = tomllib.loads("v = " + raw)
@@ -474,6 +484,7 @@ def load_toml(path: str | Path) -> dict:
         # tomllib's text already carries "(at line L, column C)".
         raise ConfigError("<file>", str(path), str(exc), message=f"invalid TOML in config file {path}: {exc}") from None
     except UnicodeDecodeError as exc:
-        raise ConfigError("<file>", str(path), "must be UTF-8", message=f"config file {path} is not valid UTF-8: {exc}") from None
+        raise ConfigError("<file>", str(path), "must be UTF-8",
+                          message=f"config file {path} is not valid UTF-8: {exc}") from None
     except OSError as exc:
         raise ConfigError("<file>", str(path), str(exc), message=f"cannot read config file {path}: {exc}") from None

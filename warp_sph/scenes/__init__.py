@@ -1,7 +1,9 @@
 """Scene types: each turns its `[scene]` table into particles (see `warp-sph scenes`)."""
 
 from dataclasses import dataclass
-from typing import Callable
+from typing import Callable, Literal
+
+from pydantic import create_model
 
 from . import evrard, gresho, hydrostatic_atmosphere, kelvin_helmholtz, noh, polytrope, rayleigh_taylor, riemann_1d, sedov
 
@@ -11,11 +13,18 @@ class SceneType:
     name: str
     description: str
     config_class: type
+    """The scene's table with its `type` key (the tag of the [scene] union)."""
     build: Callable
 
 
+def scene_type(module) -> SceneType:
+    table = create_model(module.SceneConfig.__name__, __base__=module.SceneConfig, __module__=module.__name__,
+                         type=(Literal[module.NAME], module.NAME))
+    return SceneType(module.NAME, module.DESCRIPTION, table, module.build)
+
+
 SCENES: dict[str, SceneType] = {
-    module.NAME: SceneType(module.NAME, module.DESCRIPTION, module.SceneConfig, module.build)
+    module.NAME: scene_type(module)
     for module in (riemann_1d, kelvin_helmholtz, sedov, gresho, noh, hydrostatic_atmosphere, rayleigh_taylor, evrard,
                    polytrope)
 }

@@ -11,11 +11,9 @@ start colder (E_th(0) = 0.0466 at N = 899, 0.0479 at N = 4185).
 Needs `[physics.gravity] self_gravity = true`; the gravitational constant is physics.gravity.G.
 """
 
-from dataclasses import dataclass, field
-
 import numpy as np
 
-from ..schema import ConfigError, at_least, option, positive
+from ..schema import ConfigError, Table, at_least, option, positive
 from ..space import Domain
 from ._sphere import stretched_sphere
 
@@ -25,18 +23,12 @@ BOX_RADII = 4.0
 """Half side of the neighbour-grid box in units of R (particles beyond it alias onto its cells: allowed)."""
 
 
-@dataclass(frozen=True)
-class SceneConfig:
-    resolution: int = field(
-        default=20,
-        metadata=option("lattice points across the diameter of the uniform sphere that is stretched; "
-                        "N ~ (pi/6) resolution^3 (20: 4185 particles)", check=at_least(4)),
-    )
-    mass: float = field(default=1.0, metadata=option("total mass M", unit="mass", check=positive))
-    radius: float = field(default=1.0, metadata=option("radius R", unit="length", check=positive))
-    internal_energy: float = field(
-        default=0.05, metadata=option("specific internal energy u, in units of G M / R", check=positive)
-    )
+class SceneConfig(Table):
+    resolution: int = option(20, "lattice points across the diameter of the uniform sphere that is stretched; "
+                        "N ~ (pi/6) resolution^3 (20: 4185 particles)", check=at_least(4))
+    mass: float = option(1.0, "total mass M", unit="mass", check=positive)
+    radius: float = option(1.0, "radius R", unit="length", check=positive)
+    internal_energy: float = option(0.05, "specific internal energy u, in units of G M / R", check=positive)
 
 
 def require_self_gravity(config, scene: str) -> float:

@@ -6,21 +6,18 @@ vortex in a periodic unit square, rho = 1. Errors are measured against the initi
 Particles start on a square lattice of `resolution` per unit length.
 """
 
-from dataclasses import dataclass, field
-
 import numpy as np
 
-from ..schema import at_least, option, positive
+from ..schema import Table, at_least, option, positive
 from ..space import Domain
 
 NAME = "gresho"
 DESCRIPTION = "2D Gresho-Chan vortex, periodic unit square (steady state)"
 
 
-@dataclass(frozen=True)
-class SceneConfig:
-    resolution: int = field(default=64, metadata=option("particles per unit length", check=at_least(8)))
-    density: float = field(default=1.0, metadata=option("uniform density", check=positive))
+class SceneConfig(Table):
+    resolution: int = option(64, "particles per unit length", check=at_least(8))
+    density: float = option(1.0, "uniform density", check=positive)
 
 
 def build(config):

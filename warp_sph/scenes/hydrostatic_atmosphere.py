@@ -26,11 +26,9 @@ The analytic profile is `Scene.info["profile"]` (compare with warp_sph.analysis.
 """
 
 import math
-from dataclasses import dataclass, field
-
 import numpy as np
 
-from ..schema import ConfigError, at_least, option, positive
+from ..schema import ConfigError, Table, at_least, option, positive
 from ..smoothing import get_smoothing_kernel
 from . import _stratified as strat
 
@@ -38,33 +36,23 @@ NAME = "hydrostatic_atmosphere"
 DESCRIPTION = "isothermal atmosphere at rest in a uniform field, periodic in x, frozen walls top and bottom"
 
 
-@dataclass(frozen=True)
-class SceneConfig:
-    dimension: int = field(default=2, metadata=option("1 (a vertical column) or 2 (periodic in x)", choices=(1, 2)))
-    resolution: int = field(
-        default=64,
-        metadata=option("1D: particles per unit length at mid-height; 2D: columns per unit width (the "
+class SceneConfig(Table):
+    dimension: int = option(2, "1 (a vertical column) or 2 (periodic in x)", choices=(1, 2))
+    resolution: int = option(64, "1D: particles per unit length at mid-height; 2D: columns per unit width (the "
                         "mid-height rows are a hexagonal packing of that spacing)", unit="1/length",
-                        check=at_least(4)),
-    )
-    density: float = field(default=1.0, metadata=option("rho0 at y = 0", unit="mass/length^d", check=positive))
-    sound_speed: float = field(
-        default=1.0, metadata=option("isothermal sound speed c: P = rho c^2, H = c^2 / g0", unit="length/time",
-                                     check=positive))
-    height: float = field(default=1.0, metadata=option("height of the gas column", unit="length", check=positive))
-    width: float = field(default=0.5, metadata=option("2D: period in x", unit="length", check=positive))
-    lattice: str = field(
-        default="mapped",
-        metadata=option("2D: mapped (same count per row, spacing dy ~ 1/rho) or isotropic (count per row "
-                        "from the local density)", choices=strat.LATTICES),
-    )
-    refinements: int = field(
-        default=0, metadata=option("passes that refine the row pressures to the discrete hydrostatic equilibrium "
+                        check=at_least(4))
+    density: float = option(1.0, "rho0 at y = 0", unit="mass/length^d", check=positive)
+    sound_speed: float = option(1.0, "isothermal sound speed c: P = rho c^2, H = c^2 / g0", unit="length/time",
+                                     check=positive)
+    height: float = option(1.0, "height of the gas column", unit="length", check=positive)
+    width: float = option(0.5, "2D: period in x", unit="length", check=positive)
+    lattice: str = option("mapped", "2D: mapped (same count per row, spacing dy ~ 1/rho) or isotropic (count per row "
+                        "from the local density)", choices=strat.LATTICES)
+    refinements: int = option(0, "passes that refine the row pressures to the discrete hydrostatic equilibrium "
                                    "of the rows (see _stratified.py); 0: the hydrostatic integral of the SPH density",
-                                   check=at_least(0)))
-    wall_radii: float = field(
-        default=3.0, metadata=option("thickness of each wall layer in interaction radii (kernel support x h)",
-                                     check=at_least(2.0)))
+                                   check=at_least(0))
+    wall_radii: float = option(3.0, "thickness of each wall layer in interaction radii (kernel support x h)",
+                                     check=at_least(2.0))
 
 
 def profile(s: SceneConfig, g0: float):

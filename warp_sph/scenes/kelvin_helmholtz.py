@@ -7,28 +7,25 @@ rounded so rows tile the box), and masses m_i = rho(y_i) * cell area so the smoo
 is represented with nearly equal masses.
 """
 
-from dataclasses import dataclass, field
-
 import numpy as np
 
-from ..schema import at_least, option, positive
+from ..schema import Table, at_least, option, positive
 from ..space import Domain
 
 NAME = "kelvin_helmholtz"
 DESCRIPTION = "2D Kelvin-Helmholtz instability (McNally, Lyra & Passy 2012), periodic unit square"
 
 
-@dataclass(frozen=True)
-class SceneConfig:
-    resolution: int = field(default=128, metadata=option("particles per unit length in the outer gas", check=at_least(8)))
-    density_outer: float = field(default=1.0, metadata=option("rho_1, outside the strip", check=positive))
-    density_inner: float = field(default=2.0, metadata=option("rho_2, in the strip 0.25 < y < 0.75", check=positive))
-    velocity_outer: float = field(default=0.5, metadata=option("U_1", unit="length/time"))
-    velocity_inner: float = field(default=-0.5, metadata=option("U_2", unit="length/time"))
-    pressure: float = field(default=2.5, metadata=option("uniform pressure", check=positive))
-    interface_width: float = field(default=0.025, metadata=option("smoothing length L of the interfaces", check=positive))
-    perturbation: float = field(default=0.01, metadata=option("amplitude of the seed v_y", unit="length/time"))
-    wavenumber: int = field(default=2, metadata=option("seed v_y = A sin(2 pi n x): n", check=at_least(1)))
+class SceneConfig(Table):
+    resolution: int = option(128, "particles per unit length in the outer gas", check=at_least(8))
+    density_outer: float = option(1.0, "rho_1, outside the strip", check=positive)
+    density_inner: float = option(2.0, "rho_2, in the strip 0.25 < y < 0.75", check=positive)
+    velocity_outer: float = option(0.5, "U_1", unit="length/time")
+    velocity_inner: float = option(-0.5, "U_2", unit="length/time")
+    pressure: float = option(2.5, "uniform pressure", check=positive)
+    interface_width: float = option(0.025, "smoothing length L of the interfaces", check=positive)
+    perturbation: float = option(0.01, "amplitude of the seed v_y", unit="length/time")
+    wavenumber: int = option(2, "seed v_y = A sin(2 pi n x): n", check=at_least(1))
 
 
 def profile(s: SceneConfig, y: np.ndarray):

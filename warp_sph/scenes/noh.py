@@ -6,23 +6,20 @@ at (gamma - 1)/2 (1/3 for gamma = 5/3); post-shock density ((gamma+1)/(gamma-1))
 the gas outside keeps streaming in, so the solution is valid for r < extent - t.
 """
 
-from dataclasses import dataclass, field
-
 import numpy as np
 
-from ..schema import option, positive
+from ..schema import Table, option, positive
 from ..space import Domain
 
 NAME = "noh"
 DESCRIPTION = "Noh implosion (2D/3D), cold gas converging on the origin, open box"
 
 
-@dataclass(frozen=True)
-class SceneConfig:
-    dimension: int = field(default=2, metadata=option("2 or 3", choices=(2, 3)))
-    resolution: int = field(default=100, metadata=option("particles per unit length", check=positive))
-    extent: float = field(default=1.0, metadata=option("half side of the particle box", unit="length", check=positive))
-    pressure: float = field(default=1.0e-6, metadata=option("ambient pressure floor", check=positive))
+class SceneConfig(Table):
+    dimension: int = option(2, "2 or 3", choices=(2, 3))
+    resolution: int = option(100, "particles per unit length", check=positive)
+    extent: float = option(1.0, "half side of the particle box", unit="length", check=positive)
+    pressure: float = option(1.0e-6, "ambient pressure floor", check=positive)
 
 
 def build(config):

@@ -11,11 +11,9 @@ oscillations; viscosity, if enabled, is the only dissipation).
 Needs `[physics.gravity] self_gravity = true` and `eos.gamma = 2`.
 """
 
-from dataclasses import dataclass, field
-
 import numpy as np
 
-from ..schema import ConfigError, at_least, option, positive
+from ..schema import ConfigError, Table, at_least, option, positive
 from ..space import Domain
 from ._sphere import stretched_sphere
 from .evrard import require_self_gravity
@@ -26,15 +24,11 @@ BOX_RADII = 3.0
 """Half side of the neighbour-grid box in units of R."""
 
 
-@dataclass(frozen=True)
-class SceneConfig:
-    resolution: int = field(
-        default=16,
-        metadata=option("lattice points across the diameter of the uniform sphere that is stretched; "
-                        "N ~ (pi/6) resolution^3 (16: 2144 particles)", check=at_least(4)),
-    )
-    mass: float = field(default=1.0, metadata=option("total mass M", unit="mass", check=positive))
-    radius: float = field(default=1.0, metadata=option("radius R = pi alpha", unit="length", check=positive))
+class SceneConfig(Table):
+    resolution: int = option(16, "lattice points across the diameter of the uniform sphere that is stretched; "
+                        "N ~ (pi/6) resolution^3 (16: 2144 particles)", check=at_least(4))
+    mass: float = option(1.0, "total mass M", unit="mass", check=positive)
+    radius: float = option(1.0, "radius R = pi alpha", unit="length", check=positive)
 
 
 def build(config):

@@ -10,12 +10,10 @@ always see a full neighbourhood.
 Vacuum states (density 0) cannot be represented by particles and are rejected.
 """
 
-from dataclasses import dataclass, field
-
 import numpy as np
 
 from ..analysis.riemann import ExactRiemannSolution, RiemannState
-from ..schema import REQUIRED, ConfigError, at_least, increasing, option, positive
+from ..schema import ConfigError, REQUIRED, Table, at_least, increasing, option, positive
 from ..smoothing import get_smoothing_kernel
 from ..space import Domain
 
@@ -24,24 +22,18 @@ DESCRIPTION = "1D Riemann problem (Sod and Toro's tests): left/right states, fro
 BUFFER_RADII = 4.0
 
 
-@dataclass(frozen=True)
-class FluidState:
-    density: float = field(default=REQUIRED, metadata=option("mass density", unit="mass/length", check=positive))
-    velocity: float = field(default=0.0, metadata=option("x velocity", unit="length/time"))
-    pressure: float = field(default=REQUIRED, metadata=option("pressure", unit="pressure", check=at_least(0.0)))
+class FluidState(Table):
+    density: float = option(REQUIRED, "mass density", unit="mass/length", check=positive)
+    velocity: float = option(0.0, "x velocity", unit="length/time")
+    pressure: float = option(REQUIRED, "pressure", unit="pressure", check=at_least(0.0))
 
 
-@dataclass(frozen=True)
-class SceneConfig:
-    left: FluidState = field(default=REQUIRED, metadata=option("state for x < x0"))
-    right: FluidState = field(default=REQUIRED, metadata=option("state for x > x0"))
-    x0: float = field(default=0.5, metadata=option("initial discontinuity", unit="length"))
-    resolution: int = field(
-        default=400, metadata=option("particles per unit length in the left state", unit="1/length", check=positive)
-    )
-    domain: tuple[float, float] = field(
-        default=(0.0, 1.0), metadata=option("[x_min, x_max] of the live particles", unit="length", check=increasing)
-    )
+class SceneConfig(Table):
+    left: FluidState = option(REQUIRED, "state for x < x0")
+    right: FluidState = option(REQUIRED, "state for x > x0")
+    x0: float = option(0.5, "initial discontinuity", unit="length")
+    resolution: int = option(400, "particles per unit length in the left state", unit="1/length", check=positive)
+    domain: tuple[float, float] = option((0.0, 1.0), "[x_min, x_max] of the live particles", unit="length", check=increasing)
 
 
 def build(config):

@@ -6,11 +6,9 @@ R(t) = xi0 (E t^2 / rho0)^(1/(2+d)) until it nears the box faces (xi0 in ../shar
 Particles start on a cubic lattice of `resolution` per unit length.
 """
 
-from dataclasses import dataclass, field
-
 import numpy as np
 
-from ..schema import option, positive
+from ..schema import Table, option, positive
 from ..smoothing import get_smoothing_kernel
 from ..space import Domain
 
@@ -18,14 +16,13 @@ NAME = "sedov"
 DESCRIPTION = "Sedov-Taylor blast wave in a periodic 2D/3D box"
 
 
-@dataclass(frozen=True)
-class SceneConfig:
-    dimension: int = field(default=3, metadata=option("2 (cylindrical blast) or 3 (spherical)", choices=(2, 3)))
-    resolution: int = field(default=32, metadata=option("particles per unit length", check=positive))
-    box_size: float = field(default=1.0, metadata=option("side of the periodic box", unit="length", check=positive))
-    density: float = field(default=1.0, metadata=option("ambient density rho0", check=positive))
-    pressure: float = field(default=1.0e-5, metadata=option("ambient pressure", check=positive))
-    energy: float = field(default=1.0, metadata=option("blast energy E", unit="energy", check=positive))
+class SceneConfig(Table):
+    dimension: int = option(3, "2 (cylindrical blast) or 3 (spherical)", choices=(2, 3))
+    resolution: int = option(32, "particles per unit length", check=positive)
+    box_size: float = option(1.0, "side of the periodic box", unit="length", check=positive)
+    density: float = option(1.0, "ambient density rho0", check=positive)
+    pressure: float = option(1.0e-5, "ambient pressure", check=positive)
+    energy: float = option(1.0, "blast energy E", unit="energy", check=positive)
 
 
 def build(config):
