@@ -32,7 +32,8 @@ import warp as wp
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from warp_sph.physics.gravity import GravityOptions, GravitySolver  # noqa: E402
+from warp_sph.physics.gravity import GravityConfig, GravitySolver  # noqa: E402
+from warp_sph.physics.gravity.shared import gravity_key  # noqa: E402
 from warp_sph.physics.gravity.direct import sampled_direct_kernel  # noqa: E402
 from warp_sph.precision import numpy_dtype, scalar_type, vector_type  # noqa: E402
 
@@ -76,8 +77,8 @@ def timed(fn, repeats):
 
 
 def solver(method, theta, precision, count, device, d=3):
-    options = GravityOptions(self_gravity=True, method=method, opening_angle=theta, softening=SOFTENING)
-    return GravitySolver(options, d, precision, [False] * d, device, count)
+    table = GravityConfig(self_gravity=True, method=method, opening_angle=theta, softening=SOFTENING)
+    return GravitySolver(table, gravity_key(table), d, precision, device, count)
 
 
 def reference_at(samples, state, precision, device):

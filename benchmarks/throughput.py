@@ -34,7 +34,7 @@ import warp as wp
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from warp_sph import Simulation, ViscosityOptions  # noqa: E402
+from warp_sph import Simulation  # noqa: E402
 from warp_sph.neighbors import grid_point_function  # noqa: E402
 from warp_sph.precision import grid_vector_type, vector_type  # noqa: E402
 from warp_sph.space import space_functions  # noqa: E402
@@ -71,7 +71,7 @@ def build(count, precision, h_mode, device, naive=False, graph="auto", cells_per
     x, v, m, A, h = initial_box(count, shuffle=naive)
     return Simulation.from_arrays(
         x, v, m, A, h, box_lower=[0, 0, 0], box_upper=[1, 1, 1], periodic=[True] * 3, gamma=GAMMA,
-        viscosity=ViscosityOptions("signal_velocity", 1.0, 3.0), integrator="leapfrog", precision=precision,
+        viscosity={"model": "signal_velocity", "alpha": 1.0, "beta": 3.0}, integrator="leapfrog", precision=precision,
         sort_interval=0 if naive else 25, check_interval=1 if naive else 16, adaptive_h=h_mode == "adaptive",
         graph="off" if naive else graph, grid_cells_per_radius=cells_per_radius, device=device,
     )

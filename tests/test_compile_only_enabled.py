@@ -13,11 +13,13 @@ import pytest
 import warp as wp
 
 from warp_sph.physics.forces import force_kernel
+from warp_sph.physics.spec import declared_fields
 from warp_sph.simulation import Simulation
-from warp_sph.state import FIELDS, REQUIRED_FIELDS
+from warp_sph.state import CORE_FIELDS
 
 VISCOSITY = {"model": "monaghan_gingold", "alpha": 1.0, "beta": 2.0}
-OPTIONAL = tuple(name for name in FIELDS if name not in REQUIRED_FIELDS)  # entropy_rate, frozen, start_*, ...
+# entropy_rate, frozen, start_*, the terms' fields ...
+OPTIONAL = tuple(sorted(declared_fields() - {f.name for f in CORE_FIELDS}))
 
 
 def _generated_source(kernel, device):
@@ -73,7 +75,7 @@ def sims(device):
 
 def test_inviscid_force_kernel_has_no_viscosity_code(sims, device):
     inviscid, viscous = sims["inviscid"], sims["viscous"]
-    assert inviscid.spec.viscosity is None and viscous.spec.viscosity == "monaghan_gingold"
+    assert inviscid.spec.viscosity is None and viscous.spec.viscosity.model == "monaghan_gingold"
     assert inviscid.spec != viscous.spec
     k_inviscid, k_viscous = force_kernel(inviscid.spec), force_kernel(viscous.spec)
     # the simulations really run these kernels
@@ -81,13 +83,12 @@ def test_inviscid_force_kernel_has_no_viscosity_code(sims, device):
     src_inviscid = _generated_source(k_inviscid, device)
     src_viscous = _generated_source(k_viscous, device)
     body_inviscid, body_viscous = _kernel_body(src_inviscid), _kernel_body(src_viscous)
-    # The viscosity wp.func is neither defined nor called; alpha, beta, epsilon are never read and
-    # no entropy rate is stored (the parameter struct still declares the fields: shared layout).
-    assert "pi_ij" not in src_inviscid
-    for token in ("viscosity_alpha", "viscosity_beta", "viscosity_epsilon"):
-        assert token not in body_inviscid
-        assert token in body_viscous
-    assert "pi_ij" in body_viscous
+    # The viscosity wp.funcs are neither defined nor called; the viscosity parameters are never read
+    # and no entropy rate is stored (the parameter struct still declares them: shared layout).
+    assert "pi_ij" not in src_inviscid and "viscosity_functions" not in src_inviscid
+    assert ".viscosity" not in body_inviscid
+    assert ".viscosity" in body_viscous
+    assert "pi_ij" in src_viscous and "viscosity_functions__locals__pair" in body_viscous
     assert "entropy_rate" not in _stores(body_inviscid)
     assert "entropy_rate" in _stores(body_viscous)
     assert {"acceleration", "signal_velocity"} <= _stores(body_inviscid)
@@ -129,13 +130,13 @@ def test_update_kernels_touch_entropy_only_with_viscosity(sims, device, configs_
 
 def test_optional_state_is_allocated_only_when_needed(sims, device, configs_dir):
     inviscid, viscous = sims["inviscid"], sims["viscous"]
-    assert inviscid.options.resolved_integrator == "leapfrog"
+    assert inviscid.integrator.scheme == "leapfrog"
     assert {"entropy_rate", "start_position", "start_velocity", "start_entropy", "frozen"} <= set(OPTIONAL)
     for name in OPTIONAL:
         assert getattr(inviscid.state, name) is None, name
         with pytest.raises(KeyError):
             inviscid.get(name)
-    assert viscous.options.resolved_integrator == "rk2"
+    assert viscous.integrator.scheme == "rk2"
     for name in ("entropy_rate", "start_position", "start_velocity", "start_entropy"):
         array = getattr(viscous.state, name)
         assert array is not None and array.shape[0] == viscous.state.particle_count, name

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from warp_sph.simulation import Simulation
-from warp_sph.space import Domain
+from warp_sph.initial_conditions import Domain
 
 GAMMA = 5.0 / 3.0
 VISCOSITY = {"model": "monaghan_gingold", "alpha": 1.0, "beta": 2.0}
@@ -107,7 +107,7 @@ def test_viscosity_never_decreases_entropy_in_colliding_streams(device):
         box_lower=(0.0,), box_upper=(1.0,), periodic=(True,), gamma=GAMMA, viscosity=VISCOSITY,
         precision="float64", device=device,
     )
-    assert sim.options.resolved_integrator == "rk2"
+    assert sim.integrator.scheme == "rk2"
     entropy = sim.get("entropy")
     first_total = entropy.sum()
     totals = [first_total]

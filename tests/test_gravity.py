@@ -1,4 +1,4 @@
-"""Gravity (warp_sph/physics/gravity.py): direct-summation self-gravity, external fields, energy, dt."""
+"""Gravity (warp_sph/physics/gravity/): direct-summation self-gravity, external fields, energy, dt."""
 
 import math
 
@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from warp_sph.physics.gravity import solver as gravity_solver
-from warp_sph.physics.gravity import GravityOptions
+from warp_sph.physics.gravity import GravityConfig
 from warp_sph.simulation import Simulation
 
 
@@ -27,7 +27,7 @@ def test_two_body_circular_orbit_conserves_energy_and_angular_momentum():
     # Equal masses 1/2, separation a = 1, G = 1: relative speed sqrt(G M / a) = 1, period 2 pi.
     positions = np.array([[-0.5, 0.0], [0.5, 0.0]])
     velocities = np.array([[0.0, -0.5], [0.0, 0.5]])
-    sim = _sim(positions, velocities, [0.5, 0.5], 2.0, GravityOptions(self_gravity=True, softening=1e-3))
+    sim = _sim(positions, velocities, [0.5, 0.5], 2.0, GravityConfig(self_gravity=True, softening=1e-3))
     period = 2.0 * math.pi * math.sqrt(1.0**3 / (1.0 * 1.0))
     e0 = sim.totals()
     assert e0["potential_energy"] == pytest.approx(-0.25 / math.sqrt(1.0 + 1e-6), rel=1e-12)
@@ -63,7 +63,7 @@ def test_uniform_sphere_potential_and_acceleration(softening_kind):
     positions = np.vstack([inside, probes])
     masses = np.r_[np.full(count, total / count), np.full(len(probes), 1e-12)]
     sim = _sim(positions, np.zeros_like(positions), masses, 4.0,
-               GravityOptions(self_gravity=True, softening=0.01, softening_kind=softening_kind))
+               GravityConfig(self_gravity=True, softening=0.01, softening_kind=softening_kind))
     phi = sim.get("gravity_potential")
     a = sim.get("acceleration")
     r = np.linalg.norm(positions, axis=1)
@@ -86,7 +86,7 @@ def test_plummer_sphere_potential():
     direction = rng.normal(size=(count, 3))
     positions = direction / np.linalg.norm(direction, axis=1)[:, None] * r[:, None]
     sim = _sim(positions, np.zeros_like(positions), np.full(count, total / count), 20.0,
-               GravityOptions(self_gravity=True, softening=0.05), h=0.05)
+               GravityConfig(self_gravity=True, softening=0.05), h=0.05)
     phi = sim.get("gravity_potential")
     phi_exact = -total / np.sqrt(r**2 + b**2)
     core = r < 3.0 * b
@@ -103,7 +103,7 @@ def _kernel_softened_probes(distances, h):
     probes = np.stack([distances * np.cos(angles), distances * np.sin(angles), np.zeros(len(distances))], axis=1)
     positions = np.vstack([np.zeros((1, 3)), probes])
     sim = _sim(positions, np.zeros_like(positions), np.r_[1.0, np.full(len(distances), 1e-15)], 1.0,
-               GravityOptions(self_gravity=True, softening=h, softening_kind="kernel"), h=0.001)
+               GravityConfig(self_gravity=True, softening=h, softening_kind="kernel"), h=0.001)
     phi = sim.get("gravity_potential")[1:]
     a = sim.get("acceleration")[1:]
     radial = np.array([np.dot(a[k], probes[k]) / d if d > 0 else np.linalg.norm(a[k])
@@ -130,7 +130,7 @@ def test_kernel_softening_is_newtonian_beyond_two_h_and_consistent():
 
 def test_uniform_field_accelerates_a_free_particle_exactly():
     x0, v0, g = np.array([[0.1, 0.2]]), np.array([[0.3, 0.5]]), np.array([0.0, -1.0])
-    sim = _sim(x0, v0, [1.0], 10.0, GravityOptions(external="uniform", g=(0.0, -1.0), softening=0.01))
+    sim = _sim(x0, v0, [1.0], 10.0, GravityConfig(external="uniform", g=(0.0, -1.0), softening=0.01))
     assert sim.state.gravity_potential is not None
     t = 0.7
     sim.advance_to(t)
@@ -144,7 +144,7 @@ def test_uniform_field_accelerates_a_free_particle_exactly():
 
 def test_point_mass_field_circular_orbit():
     sim = _sim(np.array([[1.0, 0.0]]), np.array([[0.0, 1.0]]), [1e-6], 3.0,
-               GravityOptions(external="point_mass", point_mass=1.0, point_position=(0.0, 0.0), softening=1e-4))
+               GravityConfig(external="point_mass", point_mass=1.0, point_position=(0.0, 0.0), softening=1e-4))
     e0 = sim.totals()["total_energy"]
     sim.advance_to(2.0 * math.pi)
     x = sim.get("position")[0]
@@ -165,9 +165,7 @@ def test_gravity_not_compiled_without_the_table(monkeypatch):
     assert sim.state.gravity_potential is None and sim.state.gravity_energy is None
     assert sim.solver.gravity is None and not sim.spec.gravity
     assert "potential_energy" not in sim.totals()
-    from warp_sph.runner import compiled_terms
-
-    assert not any("gravity" in term for term in compiled_terms(sim.options, False))
+    assert not any("gravity" in term for term in sim.spec.compiled_terms)
 
 
 def test_periodic_self_gravity_is_refused():
@@ -175,25 +173,26 @@ def test_periodic_self_gravity_is_refused():
     with pytest.raises(ValueError, match=r"physics\.gravity\.self_gravity"):
         Simulation.from_arrays(positions, np.zeros_like(positions), [1.0, 1.0], 1.0, 0.1, box_lower=[0, 0],
                                box_upper=[1, 1], periodic=[True, False], device="cpu",
-                               gravity=GravityOptions(self_gravity=True))
+                               gravity=GravityConfig(self_gravity=True))
 
 
 def test_bad_gravity_options_name_their_key():
     positions = np.array([[0.0, 0.0]])
     with pytest.raises(ValueError, match=r"physics\.gravity\.g"):
-        _sim(positions, np.zeros_like(positions), [1.0], 1.0, GravityOptions(external="uniform", g=(0.0, 0.0, -1.0)))
-    with pytest.raises(ValueError, match=r"physics\.gravity: the table enables nothing"):
-        _sim(positions, np.zeros_like(positions), [1.0], 1.0, GravityOptions())
+        _sim(positions, np.zeros_like(positions), [1.0], 1.0, GravityConfig(external="uniform", g=(0.0, 0.0, -1.0)))
+    with pytest.raises(ValueError, match=r"'physics\.gravity' = .*: the table enables nothing"):
+        _sim(positions, np.zeros_like(positions), [1.0], 1.0, {})
+    # The table validates itself wherever it is built, also from Python.
+    with pytest.raises(ValueError, match="the table enables nothing"):
+        GravityConfig()
 
 
 def test_gravity_table_in_a_config_enables_the_term():
     from warp_sph.config import load_config
-    from warp_sph.scene import build_scene
 
     data = {"scene": {"type": "sedov", "dimension": 2, "resolution": 8}, "time": {"t_end": 0.01},
             "physics": {"gravity": {"external": "uniform", "g": [0.0, -1.0]}}, "run": {"device": "cpu"}}
-    options = build_scene(load_config(data)).solver_options
-    assert options.gravity == GravityOptions(external="uniform", g=(0.0, -1.0))
+    assert load_config(data).physics.gravity == GravityConfig(external="uniform", g=(0.0, -1.0))
     sim = Simulation.from_config(data)
     assert sim.spec.gravity and sim.solver.gravity is not None
     assert sim.state.gravity_potential is not None

@@ -7,8 +7,6 @@ from __future__ import annotations
 import ast
 from pathlib import Path
 
-import pytest
-
 PACKAGE = Path(__file__).resolve().parents[1] / "warp_sph"
 ROOT = "warp_sph"
 
@@ -146,13 +144,11 @@ def test_every_module_has_a_layer():
         layer(name)
 
 
-@pytest.mark.xfail(strict=True, reason="issue 11 removes the circles in a later stage")
 def test_no_import_circle():
     cycle = find_cycle(import_graph())
     assert cycle is None, "import circle: " + " -> ".join(cycle)
 
 
-@pytest.mark.xfail(strict=True, reason="issue 11 removes the upward imports in a later stage")
 def test_no_import_from_a_lower_layer_to_a_higher_one():
     upward = [f"{a} (layer {layer(a)}) imports {b} (layer {layer(b)})"
               for a, targets in import_graph().items() for b in sorted(targets) if layer(b) > layer(a)]

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from warp_sph.simulation import InitialConditions, Simulation
-from warp_sph.space import Domain
+from warp_sph.initial_conditions import Domain
 
 N = 4
 L = 1.0

@@ -14,7 +14,8 @@ from warp_sph.neighbors import NeighborGrid, brute_force_pairs, grid_point_funct
 from warp_sph.precision import grid_vector_type, scalar_type, vector_type
 from warp_sph.simulation import Simulation
 from warp_sph.smoothing import get_smoothing_kernel
-from warp_sph.space import Domain, space_functions
+from warp_sph.initial_conditions import Domain
+from warp_sph.space import space_functions
 
 PRECISION = "float64"
 CUBIC = get_smoothing_kernel("cubic_spline")

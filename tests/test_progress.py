@@ -104,7 +104,7 @@ def test_bar_updates_between_batches_only():
     snapshot_steps = []
     sim.run(0.1, 0.025, on_snapshot=lambda s: (snapshots.append(s.time), snapshot_steps.append(s.step_count)),
             on_batch=lambda s: seen.append((s.time, s.step_count)))
-    batch = sim.options.check_interval
+    batch = sim.config.run.check_interval
     # Every batch ends either in an on_batch call or in a snapshot.
     steps = sorted(set([n for _, n in seen] + snapshot_steps))
     assert all(0 < b - a <= batch for a, b in zip(steps, steps[1:]))

@@ -20,7 +20,7 @@ from warp_sph.analysis.self_gravity import (
     polytrope_density_error,
 )
 from warp_sph.config import load_config
-from warp_sph.scene import build_scene
+from warp_sph.scenes import build_scene
 from warp_sph.scenes._sphere import enclosed_fraction, lattice_ball
 from warp_sph.schema import ConfigError
 from warp_sph.simulation import Simulation
@@ -178,7 +178,7 @@ def test_polytrope_stays_near_equilibrium_and_a_cooled_one_does_not():
     # same measure must see it (measured 0.52 at t_dyn / 2).
     scene = build_scene(load_config(POLYTROPE, overrides=["scene.resolution=10"]))
     cold = dataclasses.replace(scene.initial_conditions, entropies=0.7 * scene.initial_conditions.entropies)
-    perturbed = Simulation(cold, scene.solver_options, device="cpu")
+    perturbed = Simulation(cold, scene.config, device="cpu")
     assert _polytrope_errors(perturbed, p, times).max() > 0.2
 
 

@@ -93,7 +93,7 @@ def test_sedov_2d_point_blast_radius():
     assert sim.advance_to(0.05)
     assert_healthy(sim)
     s = sim.scene.config.scene
-    exact = SedovSolution(2, sim.options.gamma, energy=s.energy, density=s.density)
+    exact = SedovSolution(2, sim.gamma, energy=s.energy, density=s.density)
     big_r = exact.shock_radius(0.05)
     r = radial_distance(sim.get("position"), sim.scene.info["centre"])
     centres, profile, _ = radial_profile(r, sim.get("density"), 0.5, 16)
@@ -201,7 +201,7 @@ GAMMAS = {1.01: (0.019, 0.018), 5.0 / 3.0: (0.019, 0.026), 3.0: (0.021, 0.038)}
 @pytest.mark.parametrize("gamma", list(GAMMAS), ids=["1.01", "5/3", "3.0"])
 def test_sod_other_gammas(gamma):
     sim = run_config("sod.toml", ["scene.resolution=400", f"eos.gamma={gamma!r}"])
-    assert sim.options.gamma == gamma
+    assert sim.gamma == gamma
     assert_healthy(sim)
     l1_rho, l1_p, count = riemann_l1(sim)
     assert count > 150

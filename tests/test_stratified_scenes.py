@@ -6,7 +6,6 @@ the M6 quintic spline, adaptive h, float64 and no viscosity.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import numpy as np
@@ -20,8 +19,7 @@ from warp_sph.analysis.stratified import (
     rt_sharp_growth_rate,
 )
 from warp_sph.config import load_config
-from warp_sph.physics.gravity import GravityOptions
-from warp_sph.scene import build_scene
+from warp_sph.scenes import build_scene
 from warp_sph.schema import ConfigError
 from warp_sph.simulation import Simulation
 
@@ -141,8 +139,8 @@ def test_atmosphere_1d_stays_static():
 def test_atmosphere_out_of_balance_is_detected():
     """The same particles under a 20 % stronger field fall at once: the static bound can fail."""
     scene = build_scene(load_config(atmosphere_config(resolution=32, width=0.375)))
-    options = dataclasses.replace(scene.solver_options, gravity=GravityOptions(external="uniform", g=(0.0, -1.2)))
-    sim = Simulation(scene.initial_conditions, options, device="cpu", scene=scene)
+    stronger = load_config(scene.config, overrides=["physics.gravity.g=[0.0, -1.2]"])
+    sim = Simulation(scene.initial_conditions, stronger, device="cpu", scene=scene)
     v_max, _, walls_still, _ = run_atmosphere(sim, 0.5, 2)
     assert v_max > 0.05  # measured 0.070
     assert walls_still

@@ -13,7 +13,8 @@ import warp as wp
 from warp_sph.physics import gravity as gravity_module
 from warp_sph.physics.gravity import solver as gravity_solver
 from warp_sph.physics.gravity import tree as gravity_tree
-from warp_sph.physics.gravity import GravityOptions, GravitySolver
+from warp_sph.physics.gravity import GravityConfig, GravitySolver
+from warp_sph.physics.gravity.shared import gravity_key
 from warp_sph.precision import numpy_dtype, scalar_type, vector_type
 from warp_sph.simulation import Simulation
 
@@ -48,9 +49,9 @@ def _gravity(positions, masses, method, theta=0.5, softening=0.01, softening_kin
              quadrupole=True):
     """(acceleration, potential, energy per unit mass) of one gravity evaluation, as float64 numpy arrays."""
     d = positions.shape[1]
-    options = GravityOptions(self_gravity=True, method=method, opening_angle=theta, softening=softening,
-                             softening_kind=softening_kind)
-    solver = GravitySolver(options, d, precision, [False] * d, "cpu", len(positions))
+    table = GravityConfig(self_gravity=True, method=method, opening_angle=theta, softening=softening,
+                          softening_kind=softening_kind)
+    solver = GravitySolver(table, gravity_key(table), d, precision, "cpu", len(positions))
     if not quadrupole:
         solver.tree._traverse = gravity_tree.tree_traversal_kernel(d, precision, softening_kind, "none", False)
     state = _state(positions, masses, precision)
@@ -245,7 +246,7 @@ def _cold_sphere(count, seed=3):
 
 
 def _collapse(method, positions, velocities, masses):
-    gravity = GravityOptions(self_gravity=True, method=method, softening=0.05)
+    gravity = GravityConfig(self_gravity=True, method=method, softening=0.05)
     return Simulation.from_arrays(positions, velocities, masses, 0.0, 0.15, box_lower=[-2.0] * 3,
                                   box_upper=[2.0] * 3, periodic=[False] * 3, precision="float64", device="cpu",
                                   gravity=gravity)
@@ -289,30 +290,27 @@ def test_tree_kernels_are_built_only_when_chosen(monkeypatch):
     monkeypatch.setattr(gravity_tree.TreeGravity, "__init__", refuse)
     direct = _collapse("direct", positions, velocities, masses)
     direct.step(2)
-    assert direct.solver.gravity.tree is None and direct.spec.gravity_method == "direct"
+    assert direct.solver.gravity.tree is None and direct.spec.gravity.method == "direct"
     monkeypatch.undo()
     monkeypatch.setattr(gravity_solver, "gravity_kernel", refuse)
     tree = _collapse("tree", positions, velocities, masses)
     tree.step(2)
-    assert tree.solver.gravity._kernel is None and tree.spec.gravity_method == "tree"
-    from warp_sph.runner import compiled_terms
-
-    terms = compiled_terms(tree.options, False)
+    assert tree.solver.gravity._kernel is None and tree.spec.gravity.method == "tree"
+    terms = tree.spec.compiled_terms
     assert "self_gravity_tree:plummer" in terms and not any("direct" in t for t in terms)
 
 
 def test_config_method_and_opening_angle():
     from warp_sph.config import load_config
-    from warp_sph.scene import build_scene
     from warp_sph.schema import ConfigError
 
     def config(**gravity):
         return {"scene": {"type": "sedov", "dimension": 2, "resolution": 8}, "time": {"t_end": 0.01},
                 "physics": {"gravity": {"self_gravity": True, **gravity}}, "run": {"device": "cpu"}}
 
-    options = build_scene(load_config(config(method="tree", opening_angle=0.3))).solver_options
-    assert options.gravity.method == "tree" and options.gravity.opening_angle == 0.3
-    assert build_scene(load_config(config())).solver_options.gravity.method == "direct"
+    gravity = load_config(config(method="tree", opening_angle=0.3)).physics.gravity
+    assert gravity.method == "tree" and gravity.opening_angle == 0.3
+    assert load_config(config()).physics.gravity.method == "direct"
     with pytest.raises(ConfigError, match=r"'physics\.gravity\.method' = 'barnes_hut': must be one of .*'tree'"):
         load_config(config(method="barnes_hut"))
     for bad in (0.0, 1.5, -0.5):
@@ -325,16 +323,16 @@ def test_config_method_and_opening_angle():
 def test_tree_options_validation_names_the_key():
     positions = np.array([[0.0, 0.0], [1.0, 0.0]])
     kwargs = dict(box_lower=[-2, -2], box_upper=[2, 2], periodic=[False, False], device="cpu")
-    with pytest.raises(ValueError, match=r"physics\.gravity\.method = 'tree' chooses the self-gravity solver"):
+    with pytest.raises(ValueError, match=r"'physics\.gravity\.method' = 'tree': 'tree' chooses the self-gravity solver"):
         Simulation.from_arrays(positions, np.zeros_like(positions), [1.0, 1.0], 0.0, 0.1,
-                               gravity=GravityOptions(external="uniform", g=(0.0, -1.0), method="tree"), **kwargs)
-    with pytest.raises(ValueError, match=r"physics\.gravity\.opening_angle = 2\.0: must be in \(0, 1\]"):
+                               gravity=dict(external="uniform", g=(0.0, -1.0), method="tree"), **kwargs)
+    with pytest.raises(ValueError, match=r"'physics\.gravity\.opening_angle' = 2\.0: must be in \(0\.0, 1\.0\]"):
         Simulation.from_arrays(positions, np.zeros_like(positions), [1.0, 1.0], 0.0, 0.1,
-                               gravity=GravityOptions(self_gravity=True, method="tree", opening_angle=2.0), **kwargs)
-    with pytest.raises(ValueError, match=r"physics\.gravity\.method = 'octree': must be one of direct, tree"):
+                               gravity=dict(self_gravity=True, method="tree", opening_angle=2.0), **kwargs)
+    with pytest.raises(ValueError, match=r"'physics\.gravity\.method' = 'octree': must be one of 'direct', 'tree'"):
         Simulation.from_arrays(positions, np.zeros_like(positions), [1.0, 1.0], 0.0, 0.1,
-                               gravity=GravityOptions(self_gravity=True, method="octree"), **kwargs)
-    with pytest.raises(ValueError, match=r"physics\.gravity\.method = 'tree' needs dimension 2 or 3"):
+                               gravity=dict(self_gravity=True, method="octree"), **kwargs)
+    with pytest.raises(ValueError, match=r"'physics\.gravity\.method' = 'tree': needs dimension 2 or 3"):
         Simulation.from_arrays(np.array([[0.0], [1.0]]), np.zeros((2, 1)), [1.0, 1.0], 0.0, 0.1, box_lower=[-2],
                                box_upper=[2], periodic=[False], device="cpu",
-                               gravity=GravityOptions(self_gravity=True, method="tree"))
+                               gravity=GravityConfig(self_gravity=True, method="tree"))

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from conftest import CONFIGS
-from warp_sph import Simulation, ViscosityOptions
+from warp_sph import Simulation, ViscosityConfig
 
 
 def shear_flow(switch: str | None, n: int = 24):
@@ -17,7 +17,7 @@ def shear_flow(switch: str | None, n: int = 24):
     return Simulation.from_arrays(
         x, v, np.full(len(x), dx * dx), np.ones(len(x)), 1.2 * dx, box_lower=[0, 0], box_upper=[1, 1],
         periodic=[True, True], gamma=5 / 3,
-        viscosity=None if switch is None else ViscosityOptions("signal_velocity", 1.0, 3.0, switch=switch),
+        viscosity=None if switch is None else ViscosityConfig(model="signal_velocity", alpha=1.0, beta=3.0, switch=switch),
         integrator="rk2", precision="float64", device="cpu",
     )
 

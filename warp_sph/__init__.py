@@ -13,16 +13,24 @@ try:
 except PackageNotFoundError:  # running from a source tree that is not installed
     __version__ = "0.1.0+source"
 
-from .config import Config, load_config  # noqa: E402
-from .simulation import InitialConditions, NonFiniteStateError, Simulation, SolverOptions, ViscosityOptions  # noqa: E402
+from .config import Config, Tables, load_config  # noqa: E402
+from .initial_conditions import Domain, InitialConditions, Scene  # noqa: E402
+from .physics.gravity import GravityConfig  # noqa: E402
+from .physics.viscosity import ViscosityConfig  # noqa: E402
+from .scenes import build_scene  # noqa: E402
+from .simulation import NonFiniteStateError, Simulation  # noqa: E402
 
 __all__ = [
     "Config",
+    "Domain",
+    "GravityConfig",
     "InitialConditions",
     "NonFiniteStateError",
+    "Scene",
     "Simulation",
-    "SolverOptions",
-    "ViscosityOptions",
+    "Tables",
+    "ViscosityConfig",
     "__version__",
+    "build_scene",
     "load_config",
 ]

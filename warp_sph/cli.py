@@ -166,37 +166,27 @@ def _run(config, args) -> int:
 def _check(config) -> int:
     import tomli_w
 
-    from .runner import compiled_terms
-    from .scene import build_scene
-    from .simulation import plan_run
+    from .physics.spec import plan_run
+    from .scenes import build_scene
 
     print(tomli_w.dumps(config.to_dict()))
     scene = build_scene(config)
-    options = scene.solver_options
     ic = scene.initial_conditions
-    _, layout = plan_run(ic, options)
-    bytes_per_particle = _bytes_per_particle(layout)
-    terms = compiled_terms(options, layout.frozen)
+    plan = plan_run(config, ic)
+    layout = plan.layout
+    bytes_per_particle = layout.bytes_per_particle()
     print(f"# scene          {config.scene_type}: {scene.description}")
     print(f"# dimension      {layout.dimension}, periodic {list(ic.domain.periodic)}")
     print(f"# particles      {ic.particle_count}")
-    print(f"# kernel         {options.smoothing_kernel}, h in [{ic.smoothing_lengths.min():.4g}, "
+    print(f"# kernel         {config.smoothing.kernel}, h in [{ic.smoothing_lengths.min():.4g}, "
           f"{ic.smoothing_lengths.max():.4g}]")
-    print(f"# integrator     {options.resolved_integrator}")
-    print(f"# precision      {options.precision}")
-    print(f"# compiled terms {', '.join(terms)}")
+    print(f"# integrator     {plan.scheme}")
+    print(f"# precision      {config.run.precision}")
+    print(f"# compiled terms {', '.join(plan.spec.compiled_terms)}")
     print(f"# state arrays   {', '.join(layout.field_names)}")
     print(f"# memory         ~{bytes_per_particle} B/particle, "
           f"~{bytes_per_particle * ic.particle_count / 2**20:.1f} MiB of particle state")
     return 0
-
-
-def _bytes_per_particle(layout) -> int:
-    from .state import FIELDS
-
-    scalar = 4 if layout.precision == "float32" else 8
-    sizes = {"vector": scalar * layout.dimension, "scalar": scalar, "int": 4}
-    return sum(sizes[FIELDS[name][0]] for name in layout.field_names)
 
 
 if __name__ == "__main__":

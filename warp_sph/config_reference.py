@@ -4,9 +4,9 @@
     warp-sph docs --check            # exit 1 if the file differs from the schema
     warp-sph docs --out -            # print it
 
-The text is built from :func:`warp_sph.schema.describe` over :class:`warp_sph.config.Tables` and
-over each scene type's ``SceneConfig`` (``warp_sph.scenes.SCENES``), plus each field's value check
-read from its metadata. Every key appears once in its section: the key, its type, its default, its
+The text is built from :func:`warp_sph.schema.describe` over :class:`warp_sph.config.Config` (every
+table but [scene]) and over each scene type's table (``warp_sph.scenes.SCENES``), with each field's
+choices and value check. Every key appears once in its section: the key, its type, its default, its
 unit, what values are allowed (choices and checks) and its doc string. Nothing is written by hand,
 so ``tests/test_config_docs.py`` can require the committed file to equal :func:`generate`'s text.
 """
@@ -103,11 +103,12 @@ def sections() -> list[dict]:
 
     ``rows`` are :func:`warp_sph.schema.describe` rows, each key once per section.
     """
-    from .config import Tables
+    from .config import Config
     from .scenes import SCENES
 
     out = []
-    common = schema.describe(Tables)
+    # A config file's tables (time.t_end is required there), without the [scene] union.
+    common = [r for r in schema.describe(Config) if r["key"] != "scene"]
     for top in (r for r in common if "." not in r["key"]):
         name = top["key"]
         rows = [r for r in common if r["key"].startswith(name + ".")]

@@ -10,33 +10,54 @@ RK2 (midpoint), two evaluations per step, y = (x, v, A):
 Time step: dt = C_cfl * min_i h_i / v_sig,i (Monaghan 1997), or a fixed dt; in both cases clipped so
 that the step lands exactly on the next stop time (output or end). The clock (t, dt, stop time)
 lives in a float64 device array: the host never reads it inside a step, only between batches.
+
+This module owns the `[integrator]` and `[time]` tables.
 """
 
 import functools
+import math
 import warnings
-from dataclasses import dataclass
 
 import numpy as np
 import warp as wp
 
-from .physics import HydroSolver, PhysicsSpec
 from .precision import scalar_type, vector_type
+from .schema import REQUIRED, Table, in_range, option, positive
 from .space import space_functions
 from .state import ParticleState
 
 INTEGRATORS = ("leapfrog", "rk2")
-GRAPH_MODES = ("auto", "on", "off")
 
 # clock layout (float64): time, dt of the current step, stop time, 1.0 when this step lands on it,
 # and the last non-zero dt (steps launched after the stop time is reached have dt = 0)
 TIME, DT, STOP, LANDS, LAST_DT = 0, 1, 2, 3, 4
 
 
-@dataclass(frozen=True)
-class TimeStepControl:
-    cfl: float = 0.25
-    fixed_dt: float | None = None
-    max_dt: float = float("inf")
+class IntegratorConfig(Table):
+    """[integrator]: the time integrator."""
+
+    scheme: str = option("auto", "auto: leapfrog without viscosity, rk2 with it", choices=("auto",) + INTEGRATORS)
+
+    def resolve(self, viscous: bool) -> str:
+        """The scheme to run: leapfrog is symplectic, RK2 damps the stiff viscous terms better."""
+        if self.scheme == "auto":
+            return "rk2" if viscous else "leapfrog"
+        return self.scheme
+
+
+class TimeConfig(Table):
+    """[time] of a Simulation: the time step; `t_end` is the end of a config file's run (None: the caller
+    chooses where to stop, as for a Simulation made from arrays)."""
+
+    t_end: float | None = option(None, "end time of the run", unit="time", check=positive)
+    cfl: float = option(0.25, "Courant number C in dt = C min_i h_i / v_sig,i", check=in_range(0.0, 10.0, lo_open=True))
+    dt: float | None = option(None, "fixed time step instead of the CFL criterion", unit="time", check=positive)
+
+
+class RunTimeConfig(TimeConfig):
+    """[time] of a config file: the run ends at `t_end`, which it must give."""
+
+    t_end: float = option(REQUIRED, "end time of the run", unit="time", check=positive)
 
 
 @functools.cache
@@ -93,11 +114,11 @@ def _time_step_kernels(precision: str):
 
 
 @functools.cache
-def _update_kernels(spec: PhysicsSpec, has_entropy_rate: bool):
-    """Kick/drift and RK2 stage kernels. A time-dependent viscosity alpha is integrated like the
-    entropy and kept within [alpha_min, alpha_max]."""
+def _update_kernels(spec, has_entropy_rate: bool):
+    """Kick/drift and RK2 stage kernels for a PhysicsSpec. A time-dependent viscosity alpha is
+    integrated like the entropy and kept within [alpha_min, alpha_max]."""
     scalar = scalar_type(spec.precision)
-    has_alpha = spec.time_dependent_alpha
+    has_alpha = spec.viscosity is not None and spec.viscosity.time_dependent_alpha
     vec = vector_type(spec.dimension, spec.precision)
     _, wrap = space_functions(spec.dimension, spec.precision, spec.periodic)
     frozen_particles = spec.frozen_particles
@@ -200,10 +221,14 @@ def _update_kernels(spec: PhysicsSpec, has_entropy_rate: bool):
 
 
 class Integrator:
-    """Advances a ParticleState with one HydroSolver; `scheme` is "leapfrog" or "rk2"."""
+    """Advances a ParticleState with one HydroSolver; `scheme` is "leapfrog" or "rk2".
 
-    def __init__(self, scheme: str, solver: HydroSolver, state: ParticleState, control: TimeStepControl,
-                 sort_interval: int = 0, alpha_range: tuple[float, float] = (0.0, 0.0), use_graph: bool = False):
+    `time` is the [time] table (cfl, dt); a time-dependent viscosity alpha is clamped to the
+    viscosity parameters' [alpha_min, alpha].
+    """
+
+    def __init__(self, scheme: str, solver, state: ParticleState, time: TimeConfig, sort_interval: int = 0,
+                 use_graph: bool = False):
         if scheme not in INTEGRATORS:
             raise ValueError(f"integrator {scheme!r}: must be one of {', '.join(INTEGRATORS)}")
         if scheme == "rk2" and state.start_position is None:
@@ -211,7 +236,7 @@ class Integrator:
         self.scheme = scheme
         self.solver = solver
         self.state = state
-        self.control = control
+        self.time = time
         self.sort_interval = int(sort_interval)
         self.device = state.device
         spec = solver.spec
@@ -223,7 +248,8 @@ class Integrator:
             spec, state.entropy_rate is not None
         )
         scalar = scalar_type(spec.precision)
-        self._alpha_args = [state.alpha_rate, state.alpha, scalar(alpha_range[0]), scalar(alpha_range[1])]
+        viscosity = solver.params.viscosity
+        self._alpha_args = [state.alpha_rate, state.alpha, scalar(viscosity.alpha_min), scalar(viscosity.alpha)]
         self.clock = wp.zeros(5, dtype=wp.float64, device=self.device)
         self.steps = wp.zeros(1, dtype=wp.int64, device=self.device)
         self.dt_candidate = wp.full(1, 1.0e300, dtype=wp.float64, device=self.device)
@@ -254,15 +280,16 @@ class Integrator:
 
     def _choose_time_step(self):
         s = self.state
-        fixed = self.control.fixed_dt if self.control.fixed_dt is not None else 0.0
+        fixed = self.time.dt if self.time.dt is not None else 0.0
         if fixed <= 0.0:
             wp.launch(self._reduce_dt, dim=s.particle_count,
-                      inputs=[s.smoothing_length, s.signal_velocity, float(self.control.cfl)],
+                      inputs=[s.smoothing_length, s.signal_velocity, float(self.time.cfl)],
                       outputs=[self.dt_candidate], device=self.device)
             if self.solver.gravity is not None:
                 # dt <= C sqrt(eps / |a_i|), combined with the CFL candidate on the device.
                 self.solver.gravity.reduce_time_step(s, self.dt_candidate)
-        wp.launch(self._choose_dt, dim=1, inputs=[self.dt_candidate, float(fixed), float(self.control.max_dt)],
+        # No cap on dt beyond the CFL and fixed ones: the kernel's max_dt stays infinite.
+        wp.launch(self._choose_dt, dim=1, inputs=[self.dt_candidate, float(fixed), math.inf],
                   outputs=[self.clock], device=self.device)
 
     def _sort_due(self) -> bool:

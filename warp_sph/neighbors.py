@@ -20,7 +20,7 @@ import numpy as np
 import warp as wp
 
 from .precision import grid_vector_type, scalar_type, vector_type
-from .space import Domain
+from .initial_conditions import Domain
 
 MAX_GRID_CELLS = 1 << 26
 """Upper bound on hashed cells (two int32 per cell): 512 MiB of cell tables at most."""

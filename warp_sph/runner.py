@@ -15,7 +15,7 @@ import tomli_w
 import warp as wp
 
 from .config import Config
-from .scene import build_scene
+from .scenes import build_scene
 from .schema import ConfigError
 from .simulation import NonFiniteStateError, Simulation
 
@@ -115,8 +115,7 @@ def run_config(
     # Everything that can fail on the input happens before the run directory is touched.
     try:
         scene = build_scene(config)
-        sim = Simulation(scene.initial_conditions, scene.solver_options, device=config.run.device, scene=scene,
-                         keep_last_good=write_output)
+        sim = Simulation(scene.initial_conditions, config, scene=scene, keep_last_good=write_output)
     except ConfigError:
         raise
     except ValueError as err:
@@ -166,7 +165,7 @@ def run_config(
             "scene": config.scene_type,
             "particle_count": sim.state.particle_count,
             "integrator": sim.integrator.scheme,
-            "compiled_terms": compiled_terms(sim.options, sim.spec.frozen_particles),
+            "compiled_terms": sim.spec.compiled_terms,
         }
         run_dir.write_metadata(metadata)
 
@@ -303,22 +302,3 @@ def _open_resume(config: Config, resume, output_directory, write_output: bool, o
         return None
     ckpt.check_resumable(checkpoint, config)
     return checkpoint
-
-
-def compiled_terms(options, frozen_particles: bool) -> list[str]:
-    """What a run's kernels contain (for metadata and `warp-sph check`)."""
-    terms = ["density_summation", "entropy_eos", "pressure_force", "cfl_signal_velocity"]
-    if options.viscosity is not None:
-        terms += [f"viscosity:{options.viscosity.model}", "viscous_entropy_rate"]
-        if options.viscosity.switch != "none":
-            terms.append(f"viscosity_switch:{options.viscosity.switch}")
-    if options.conductivity is not None:
-        terms.append("artificial_conductivity")
-    if options.adaptive_h:
-        terms += ["adaptive_smoothing_length", "grad_h_terms"]
-    if frozen_particles:
-        terms.append("frozen_buffer_particles")
-    from .physics.gravity import compiled_gravity_terms
-
-    terms += compiled_gravity_terms(getattr(options, "gravity", None))
-    return terms

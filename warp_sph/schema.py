@@ -205,8 +205,9 @@ class Table(BaseModel):
         return value
 
 
-def invalid(field: str, value: Any, allowed: str) -> PydanticCustomError:
-    """The error a table's cross-field validator raises: key `field` (relative to the table) is bad."""
+def invalid(field: str | None, value: Any, allowed: str) -> PydanticCustomError:
+    """The error a table's cross-field validator raises: key `field` (relative to the table; None: the
+    table itself) has a value that does not fit the others."""
     return PydanticCustomError("config_invalid", "{allowed}", {"field": field, "value": value, "allowed": allowed})
 
 
@@ -354,7 +355,7 @@ def _translate(model: type[Table], data: dict, error: dict, prefix: str) -> Conf
         break
     if kind == "config_invalid":
         ctx = error["ctx"]
-        return ConfigError(_join(key, ctx["field"]), ctx["value"], ctx["allowed"])
+        return ConfigError(_join(key, ctx["field"]) if ctx["field"] else key, ctx["value"], ctx["allowed"])
     if field is None:
         return ConfigError(key or "<root>", value, error["msg"])
     tp, members = _field_type(field)

@@ -1,4 +1,4 @@
-"""The simulation box and the displacement between particles in it.
+"""The displacement between particles in the box, and wrapping into it, as wp.funcs.
 
 Each axis is either periodic (minimum-image convention: the displacement to the nearest image,
 valid while the box is at least two interaction radii long on that axis) or open (unbounded; the box
@@ -6,53 +6,11 @@ bounds then only size the neighbour grid). Which axes are periodic is a compile-
 open axis costs nothing in the pair loop.
 """
 
-
 import functools
-from dataclasses import dataclass
 
-import numpy as np
 import warp as wp
 
 from .precision import scalar_type, vector_type
-
-
-@dataclass(frozen=True)
-class Domain:
-    lower: tuple[float, ...]
-    upper: tuple[float, ...]
-    periodic: tuple[bool, ...]
-
-    def __post_init__(self):
-        if not (len(self.lower) == len(self.upper) == len(self.periodic)):
-            raise ValueError("domain lower, upper and periodic must have one entry per dimension")
-        for axis, (lo, hi) in enumerate(zip(self.lower, self.upper)):
-            if not hi > lo:
-                raise ValueError(f"domain axis {axis}: upper {hi} must be greater than lower {lo}")
-
-    @property
-    def dimension(self) -> int:
-        return len(self.lower)
-
-    @property
-    def lengths(self) -> tuple[float, ...]:
-        return tuple(hi - lo for lo, hi in zip(self.lower, self.upper))
-
-    def wrap_numpy(self, positions: np.ndarray) -> np.ndarray:
-        """Map positions into the box along periodic axes (numpy reference)."""
-        out = np.array(positions, dtype=np.float64, copy=True).reshape(len(positions), self.dimension)
-        for axis, periodic in enumerate(self.periodic):
-            if periodic:
-                out[:, axis] = self.lower[axis] + np.mod(out[:, axis] - self.lower[axis], self.lengths[axis])
-        return out
-
-    def displacement_numpy(self, xi: np.ndarray, xj: np.ndarray) -> np.ndarray:
-        """Minimum-image xi - xj (numpy reference for tests)."""
-        d = np.asarray(xi, dtype=np.float64) - np.asarray(xj, dtype=np.float64)
-        for axis, periodic in enumerate(self.periodic):
-            if periodic:
-                length = self.lengths[axis]
-                d[..., axis] -= length * np.round(d[..., axis] / length)
-        return d
 
 
 @functools.cache

@@ -1,7 +1,9 @@
 """Particle state as a struct of Warp arrays.
 
-Required fields exist in every run; optional fields are allocated only when an enabled piece of
-physics or the integrator needs them (`StateLayout`), so a scene pays memory only for what it uses.
+The core fields exist in every run; a term's fields (declared in its module, see physics/terms.py)
+and the RK2 start copies are allocated only when the run needs them (`StateLayout`, made by the
+translation in physics/spec.py), so a scene pays memory only for what it uses. Every declared field
+that a run does not allocate is None, which the kernels accept for arrays they do not touch.
 Shapes: N particles, d the dimension; "vector" fields have d components.
 """
 
@@ -12,87 +14,67 @@ from dataclasses import dataclass
 import numpy as np
 import warp as wp
 
+from .physics.terms import Field
 from .precision import numpy_dtype, scalar_type, vector_type
 
-# name -> (kind, doc with unit). kind: "vector", "scalar" or "int".
-FIELDS = {
-    "position": ("vector", "position [length]"),
-    "velocity": ("vector", "velocity [length/time]"),
-    "mass": ("scalar", "particle mass [mass]"),
-    "entropy": ("scalar", "entropic function A = P / rho^gamma [pressure / density^gamma]"),
-    "smoothing_length": ("scalar", "smoothing length h [length]"),
-    "density": ("scalar", "SPH density sum_j m_j W(r_ij, h_i) [mass/length^d]"),
-    "pressure": ("scalar", "P = A rho^gamma [pressure]"),
-    "sound_speed": ("scalar", "c = sqrt(gamma P / rho) [length/time]"),
-    "acceleration": ("vector", "dv/dt [length/time^2]"),
-    "signal_velocity": ("scalar", "max_j v_sig,ij, for the CFL time step [length/time]"),
-    "particle_id": ("int", "stable id that survives reordering"),
-    # optional
-    "entropy_rate": ("scalar", "dA/dt from artificial viscosity [entropy/time]"),
-    "frozen": ("int", "1 for buffer particles that keep their velocity and entropy"),
-    "velocity_divergence": ("scalar", "viscosity switches: SPH estimate of div v [1/time]"),
-    "velocity_curl": ("scalar", "viscosity switches: |curl v| [1/time]"),
-    "alpha": ("scalar", "time-dependent viscosity: per-particle alpha [1]"),
-    "alpha_rate": ("scalar", "time-dependent viscosity: d alpha / dt [1/time]"),
-    "start_alpha": ("scalar", "RK2 with time-dependent viscosity: alpha at the start of the step"),
-    "specific_energy": ("scalar", "artificial conductivity: u = A rho^(gamma-1) / (gamma-1) [energy/mass]"),
-    "omega": ("scalar", "adaptive h: grad-h correction Omega = 1 + h / (d rho) sum_j m_j dW/dh [1]"),
-    "start_position": ("vector", "RK2: position at the start of the step"),
-    "start_velocity": ("vector", "RK2: velocity at the start of the step"),
-    "start_entropy": ("scalar", "RK2: entropy at the start of the step"),
-}
-
-REQUIRED_FIELDS = (
-    "position",
-    "velocity",
-    "mass",
-    "entropy",
-    "smoothing_length",
-    "density",
-    "pressure",
-    "sound_speed",
-    "acceleration",
-    "signal_velocity",
-    "particle_id",
+CORE_FIELDS = (
+    Field("position", "vector", "position [length]", persistent=True, rk2_start=True),
+    Field("velocity", "vector", "velocity [length/time]", persistent=True, rk2_start=True),
+    Field("mass", "scalar", "particle mass [mass]", persistent=True),
+    Field("entropy", "scalar", "entropic function A = P / rho^gamma [pressure / density^gamma]", persistent=True,
+          rk2_start=True),
+    Field("smoothing_length", "scalar", "smoothing length h [length]", persistent=True),
+    Field("density", "scalar", "SPH density sum_j m_j W(r_ij, h_i) [mass/length^d]"),
+    Field("pressure", "scalar", "P = A rho^gamma [pressure]"),
+    Field("sound_speed", "scalar", "c = sqrt(gamma P / rho) [length/time]"),
+    Field("acceleration", "vector", "dv/dt [length/time^2]"),
+    Field("signal_velocity", "scalar", "max_j v_sig,ij, for the CFL time step [length/time]"),
+    Field("particle_id", "int", "stable id that survives reordering", persistent=True),
 )
-"""Fields that particles carry in every run; the first five (plus `particle_id`) define the state."""
+"""Fields that particles carry in every run; the persistent ones define the state."""
 
-PERSISTENT_FIELDS = ("position", "velocity", "mass", "entropy", "smoothing_length", "particle_id", "frozen", "alpha")
-"""Fields that carry information across a step and must follow particles when they are reordered."""
+ENTROPY_RATE = Field("entropy_rate", "scalar", "dA/dt from the terms that change the entropy [entropy/time]")
+FROZEN = Field("frozen", "int", "1 for buffer particles that keep their velocity and entropy", persistent=True)
+
+
+def start_copy(field: Field) -> Field:
+    """The RK2 copy of a field at the start of the step."""
+    return Field(f"start_{field.name}", field.kind, f"RK2: {field.name} at the start of the step")
 
 
 @dataclass(frozen=True)
 class StateLayout:
+    """The arrays of one run: `fields` in allocation order, and every name a kernel may ask for."""
+
     dimension: int
     precision: str
-    entropy_rate: bool
-    frozen: bool
-    rk2: bool
-    adaptive_h: bool = False
-    velocity_gradients: bool = False
-    time_dependent_alpha: bool = False
-    conductivity: bool = False
+    fields: tuple[Field, ...]
+    declared: frozenset[str] = frozenset()
+    """Every field any term can allocate: those not in `fields` are None in the state."""
+
+    def has(self, name: str) -> bool:
+        return any(f.name == name for f in self.fields)
+
+    def field(self, name: str) -> Field:
+        for f in self.fields:
+            if f.name == name:
+                return f
+        raise KeyError(f"field {name!r} is not allocated in this run")
 
     @property
     def field_names(self) -> tuple[str, ...]:
-        names = list(REQUIRED_FIELDS)
-        if self.entropy_rate:
-            names.append("entropy_rate")
-        if self.frozen:
-            names.append("frozen")
-        if self.adaptive_h:
-            names.append("omega")
-        if self.conductivity:
-            names.append("specific_energy")
-        if self.velocity_gradients:
-            names += ["velocity_divergence", "velocity_curl"]
-        if self.time_dependent_alpha:
-            names += ["alpha", "alpha_rate"]
-        if self.rk2:
-            names += ["start_position", "start_velocity", "start_entropy"]
-            if self.time_dependent_alpha:
-                names.append("start_alpha")
-        return tuple(names)
+        """The arrays a checkpoint holds (every allocated field that is `saved`), in allocation order."""
+        return tuple(f.name for f in self.fields if f.saved)
+
+    @property
+    def persistent_names(self) -> tuple[str, ...]:
+        """The arrays that follow the particles when they are reordered."""
+        return tuple(f.name for f in self.fields if f.persistent)
+
+    def bytes_per_particle(self) -> int:
+        scalar = 4 if self.precision == "float32" else 8
+        sizes = {"vector": scalar * self.dimension, "scalar": scalar, "int": 4}
+        return sum(sizes[f.kind] for f in self.fields if f.saved)
 
 
 class ParticleState:
@@ -104,21 +86,24 @@ class ParticleState:
         self.device = device
         vec = vector_type(layout.dimension, layout.precision)
         scalar = scalar_type(layout.precision)
-        for name in FIELDS:
+        for name in layout.declared:
             setattr(self, name, None)
-        for name in layout.field_names:
-            kind = FIELDS[name][0]
-            dtype = {"vector": vec, "scalar": scalar, "int": wp.int32}[kind]
-            setattr(self, name, wp.zeros(self.particle_count, dtype=dtype, device=device))
+        for field in layout.fields:
+            dtype = {"vector": vec, "scalar": scalar, "int": wp.int32}[field.kind]
+            setattr(self, field.name, wp.zeros(self.particle_count, dtype=dtype, device=device))
+
+    def array(self, name: str) -> wp.array | None:
+        """A field's array (None if this run does not allocate it); KeyError for a name no term declares."""
+        if name not in self.layout.declared:
+            raise KeyError(f"no term declares a per-particle field {name!r}")
+        return getattr(self, name)
 
     def arrays(self) -> dict[str, wp.array]:
-        return {name: getattr(self, name) for name in self.layout.field_names}
+        return {f.name: getattr(self, f.name) for f in self.layout.fields}
 
     def set_field(self, name: str, values) -> None:
-        kind = FIELDS[name][0]
+        kind = self.layout.field(name).kind
         array = getattr(self, name)
-        if array is None:
-            raise KeyError(f"field {name!r} is not allocated in this run")
         if kind == "int":
             data = np.asarray(values, dtype=np.int32)
         else:
@@ -131,7 +116,7 @@ class ParticleState:
         array.assign(wp.array(data, dtype=array.dtype, device="cpu"))
 
     def get_field(self, name: str) -> np.ndarray:
-        array = getattr(self, name)
+        array = getattr(self, name, None)
         if array is None:
             raise KeyError(f"field {name!r} is not allocated in this run")
         return array.numpy().copy()

@@ -4,16 +4,18 @@
     P_i   = A_i rho_i^gamma,   c_i = sqrt(gamma P_i / rho_i)   (entropy formulation)
 Springel & Hernquist (2002, MNRAS 333, 649); Springel (2010, ARA&A 48, 391).
 
-Adaptive h (Springel & Hernquist 2002; Price 2012, JCP 231, 759): h_i solves
+Adaptive h (Springel & Hernquist 2002; Price 2012, JCP 231, 759; smoothing_length.py): h_i solves
     rho_i(h_i) = m_i (eta / h_i)^d
 by Newton-Raphson inside a bisection bracket, starting from the previous h, to a relative
 tolerance; then Omega_i = 1 + h_i / (d rho_i) sum_j m_j dW(r_ij, h_i)/dh enters the forces.
-h is capped at `params.h_max` (the neighbour grid's reach); the solver enlarges the grid between
+h is capped at `params.core.h_max` (the neighbour grid's reach); the solver enlarges the grid between
 batches when particles approach the cap (see solver.py).
 
 Viscosity switches need the velocity gradients, estimated in the same pass (Monaghan 1992):
     (div v)_i = -1/rho_i sum_j m_j v_ij . grad_i W_ij,   (curl v)_i = -1/rho_i sum_j m_j v_ij x grad_i W_ij
 Threads run in hash-grid cell order so that neighbouring threads read neighbouring memory.
+The kernel's arguments are named after the state fields (the solver passes them by name): grid and
+parameters, then the fields it reads, then those it writes.
 """
 
 import functools
@@ -24,10 +26,10 @@ from ..neighbors import grid_point_function
 from ..precision import scalar_type, vector_type
 from ..smoothing import get_smoothing_kernel
 from ..space import space_functions
+from .conductivity import conductivity_functions
+from .eos import eos_functions
+from .smoothing_length import AT_CAP, UNCONVERGED, eta_power_function
 from .spec import PhysicsSpec, physics_parameters_type
-
-# smoothing-length solver status counters (int32)
-UNCONVERGED, AT_CAP = 0, 1
 
 
 @functools.cache
@@ -49,6 +51,9 @@ def density_kernel(spec: PhysicsSpec):
     conductivity = spec.conductivity
     grad3 = wp.types.vector(3, scalar)
     dimension = spec.dimension
+    eos_pressure, eos_sound_speed = eos_functions(spec.precision)
+    specific_energy_of = conductivity_functions(spec.precision)[0] if conductivity else None
+    eta_power = eta_power_function(spec.dimension, spec.precision)
 
     @wp.func
     def curl_term(v: vec, d: vec):
@@ -62,30 +67,23 @@ def density_kernel(spec: PhysicsSpec):
             c[2] = v[0] * d[1] - v[1] * d[0]
         return c
 
-    @wp.func
-    def eta_power(eta_over_h: scalar):
-        p = eta_over_h
-        for _ in range(wp.static(spec.dimension - 1)):
-            p = p * eta_over_h
-        return p
-
     @wp.kernel(module="unique", enable_backward=False)
     def compute_density(
         grid: wp.uint64,
         params: params_type,
         position: wp.array(dtype=vec),
+        velocity: wp.array(dtype=vec),
         mass: wp.array(dtype=scalar),
-        smoothing_length: wp.array(dtype=scalar),
         entropy: wp.array(dtype=scalar),
+        smoothing_length: wp.array(dtype=scalar),
         density: wp.array(dtype=scalar),
         pressure: wp.array(dtype=scalar),
         sound_speed: wp.array(dtype=scalar),
         omega: wp.array(dtype=scalar),
-        h_status: wp.array(dtype=wp.int32),
-        velocity: wp.array(dtype=vec),
         velocity_divergence: wp.array(dtype=scalar),
         velocity_curl: wp.array(dtype=scalar),
         specific_energy: wp.array(dtype=scalar),
+        h_status: wp.array(dtype=wp.int32),
     ):
         i = wp.hash_grid_point_id(grid, wp.tid())
         x_i = position[i]
@@ -94,26 +92,26 @@ def density_kernel(spec: PhysicsSpec):
             v_i = velocity[i]
         div_sum = scalar(0.0)
         curl_sum = grad3(zero, zero, zero)
-        p_i = grid_point(x_i, params.grid_lower, params.grid_scale)
+        p_i = grid_point(x_i, params.core.grid_lower, params.core.grid_scale)
         h = scalar(smoothing_length[i])
         rho = scalar(0.0)
         if wp.static(adaptive):
             m_i = mass[i]
-            h = wp.min(h, params.h_max)
+            h = wp.min(h, params.core.h_max)
             # Dynamic (mutable) loop variables must be declared with a constructor in Warp.
             h_lo = scalar(0.0)
-            h_hi = scalar(params.h_max)
+            h_hi = scalar(params.core.h_max)
             drho_dh = scalar(0.0)
             converged = bool(False)
-            for iteration in range(params.h_iterations):
+            for iteration in range(params.adaptive_h.iterations):
                 rho = zero
                 drho_dh = zero
                 div_sum = zero
                 curl_sum = grad3(zero, zero, zero)
                 reach = support * h
-                query = wp.hash_grid_query(grid, p_i, reach * params.grid_max_scale)
+                query = wp.hash_grid_query(grid, p_i, reach * params.core.grid_max_scale)
                 for j in query:
-                    d = displacement(x_i, position[j], params.box_length)
+                    d = displacement(x_i, position[j], params.core.box_length)
                     r2 = wp.dot(d, d)
                     if r2 < reach * reach:
                         r = wp.sqrt(r2)
@@ -127,9 +125,9 @@ def density_kernel(spec: PhysicsSpec):
                                 scale = mass[j] * dw / r
                                 div_sum += scale * wp.dot(v_ij, d)
                                 curl_sum += scale * curl_term(v_ij, d)
-                target = m_i * eta_power(params.eta / h)
+                target = m_i * eta_power(params.adaptive_h.eta / h)
                 mismatch = rho - target
-                if wp.abs(mismatch) <= params.h_tolerance * target:
+                if wp.abs(mismatch) <= params.adaptive_h.tolerance * target:
                     converged = True
                     break
                 # rho - target grows with h: a positive mismatch means h is too large.
@@ -137,29 +135,29 @@ def density_kernel(spec: PhysicsSpec):
                     h_hi = h
                 else:
                     h_lo = h
-                if iteration + 1 < params.h_iterations:
+                if iteration + 1 < params.adaptive_h.iterations:
                     slope = drho_dh + dim * target / h
                     h_next = h - mismatch / slope
                     if not (h_next > h_lo and h_next < h_hi):
                         h_next = half * (h_lo + h_hi)
                     h = h_next
             if not converged:
-                if h >= params.h_max * scalar(0.999):
+                if h >= params.core.h_max * scalar(0.999):
                     wp.atomic_add(h_status, AT_CAP, 1)
                 else:
                     wp.atomic_add(h_status, UNCONVERGED, 1)
             smoothing_length[i] = h
             om = one + h / (dim * rho) * drho_dh
-            if not converged and h >= params.h_max * scalar(0.999):
+            if not converged and h >= params.core.h_max * scalar(0.999):
                 # h is pinned at the cap and no longer a function of rho: no grad-h term.
                 om = one
             omega[i] = wp.max(om, scalar(0.1))
         else:
             reach = support * h
             reach2 = reach * reach
-            query = wp.hash_grid_query(grid, p_i, params.query_radius)
+            query = wp.hash_grid_query(grid, p_i, params.core.query_radius)
             for j in query:
-                d = displacement(x_i, position[j], params.box_length)
+                d = displacement(x_i, position[j], params.core.box_length)
                 r2 = wp.dot(d, d)
                 # Most candidates from the query's cells lie outside the support: test r^2 first.
                 if r2 < reach2:
@@ -174,11 +172,11 @@ def density_kernel(spec: PhysicsSpec):
         if wp.static(gradients):
             velocity_divergence[i] = -div_sum / rho
             velocity_curl[i] = wp.length(curl_sum) / rho
-        p = entropy[i] * wp.pow(rho, params.gamma)
+        p = eos_pressure(entropy[i], rho, params.core.gamma)
         density[i] = rho
         pressure[i] = p
         if wp.static(conductivity):
-            specific_energy[i] = p / ((params.gamma - one) * rho)
-        sound_speed[i] = wp.sqrt(params.gamma * p / rho)
+            specific_energy[i] = specific_energy_of(p, rho, params.core.gamma)
+        sound_speed[i] = eos_sound_speed(p, rho, params.core.gamma)
 
     return compute_density

@@ -10,18 +10,12 @@ Springel (2010, ARA&A 48, 391). With per-particle h the pressure term is written
 own kernel (Springel & Hernquist 2002 with f_i = 1): it is the form consistent with the density sum,
 so the pairwise forces stay antisymmetric (momentum exact) and dE/dt = 0 without viscosity.
 The signal velocity v_sig,i = max_j (c_i + c_j - 3 min(w_ij, 0)) (Monaghan 1997) sets the time step.
-Viscosity switches (compiled in only when chosen):
-  balsara (Balsara 1995): Pi_ij *= (f_i + f_j)/2, f_i = |div v|_i / (|div v|_i + |curl v|_i + 1e-4 c_i/h_i);
-  morris_monaghan (Morris & Monaghan 1997): per-particle alpha_i with
-      d alpha_i/dt = -(alpha_i - alpha_min) decay c_i / h_i + max(-div v_i, 0) (alpha_max - alpha_i),
-  alpha_ij = (alpha_i + alpha_j)/2 replaces alpha (alpha_max = the configured alpha) and the quadratic
-  term scales with alpha_ij / alpha_max; morris_monaghan_balsara multiplies the source by f_i.
-Artificial conductivity (Price 2008, JCP 227, 10040), for contact discontinuities:
-    du_i/dt = sum_j m_j alpha_u v_sig,u (u_i - u_j) / rho_ij grad_i W_ij(mean) . r_hat,
-    v_sig,u = sqrt(|P_i - P_j| / rho_ij);  applied as dA_i/dt = (gamma - 1) / rho_i^(gamma-1) du_i/dt.
-It is pairwise antisymmetric, so it conserves total thermal energy.
-With adaptive h the pressure terms carry the grad-h factors: P_i / (Omega_i rho_i^2) (Springel &
+Artificial viscosity and its switches (viscosity.py) and artificial conductivity (conductivity.py)
+are compiled in only when enabled; their pair terms are the wp.funcs of their modules. With
+adaptive h the pressure terms carry the grad-h factors: P_i / (Omega_i rho_i^2) (Springel &
 Hernquist 2002; Price 2012), which keeps energy conservation exact in the time-continuous limit.
+The kernel's arguments are named after the state fields (the solver passes them by name): grid and
+parameters, then the fields it reads, then those it writes.
 """
 
 import functools
@@ -32,8 +26,9 @@ from ..neighbors import grid_point_function
 from ..precision import scalar_type, vector_type
 from ..smoothing import get_smoothing_kernel
 from ..space import space_functions
+from .conductivity import conductivity_functions
 from .spec import PhysicsSpec, physics_parameters_type
-from .viscosity import viscosity_function
+from .viscosity import viscosity_functions
 
 
 @functools.cache
@@ -52,13 +47,16 @@ def force_kernel(spec: PhysicsSpec):
     three = scalar(3.0)
     viscous = spec.viscosity is not None
     adaptive = spec.adaptive_h
-    balsara = spec.balsara
-    time_dependent = spec.time_dependent_alpha
-    gradients = spec.velocity_gradients
+    balsara = viscous and spec.viscosity.balsara
+    time_dependent = viscous and spec.viscosity.time_dependent_alpha
     conductivity = spec.conductivity
     entropy_changes = spec.entropy_changes
     single_h = spec.single_h
-    pi_ij = viscosity_function(spec.viscosity, spec.precision) if viscous else None
+    viscosity = viscosity_functions(spec.viscosity, spec.precision) if viscous else None
+    viscosity_pair = viscosity.pair if viscous else None
+    balsara_factor = viscosity.balsara_factor if viscous else None
+    alpha_rate_of = viscosity.alpha_rate if viscous else None
+    conduction_pair = conductivity_functions(spec.precision)[1] if conductivity else None
 
     @wp.kernel(module="unique", enable_backward=False)
     def compute_forces(
@@ -71,15 +69,15 @@ def force_kernel(spec: PhysicsSpec):
         density: wp.array(dtype=scalar),
         pressure: wp.array(dtype=scalar),
         sound_speed: wp.array(dtype=scalar),
-        acceleration: wp.array(dtype=vec),
-        signal_velocity: wp.array(dtype=scalar),
-        entropy_rate: wp.array(dtype=scalar),
         omega: wp.array(dtype=scalar),
         velocity_divergence: wp.array(dtype=scalar),
         velocity_curl: wp.array(dtype=scalar),
         alpha: wp.array(dtype=scalar),
-        alpha_rate: wp.array(dtype=scalar),
         specific_energy: wp.array(dtype=scalar),
+        acceleration: wp.array(dtype=vec),
+        signal_velocity: wp.array(dtype=scalar),
+        entropy_rate: wp.array(dtype=scalar),
+        alpha_rate: wp.array(dtype=scalar),
     ):
         i = wp.hash_grid_point_id(grid, wp.tid())
         x_i = position[i]
@@ -99,19 +97,18 @@ def force_kernel(spec: PhysicsSpec):
         f_i = one
         alpha_i = zero
         if wp.static(viscous):
-            alpha_i = params.viscosity_alpha
-        if wp.static(gradients):
-            div_i = wp.abs(velocity_divergence[i])
-            f_i = div_i / (div_i + velocity_curl[i] + scalar(1.0e-4) * c_i / h_i + scalar(1.0e-30))
+            alpha_i = params.viscosity.alpha
+        if wp.static(balsara):
+            f_i = balsara_factor(velocity_divergence[i], velocity_curl[i], c_i, h_i)
         if wp.static(time_dependent):
             alpha_i = alpha[i]
         v_sig_max = c_i
         query = wp.hash_grid_query(
-            grid, grid_point(x_i, params.grid_lower, params.grid_scale), params.query_radius
+            grid, grid_point(x_i, params.core.grid_lower, params.core.grid_scale), params.core.query_radius
         )
         for j in query:
             if j != i:
-                d = displacement(x_i, position[j], params.box_length)
+                d = displacement(x_i, position[j], params.core.box_length)
                 r2 = wp.dot(d, d)
                 h_j = h_i
                 reach = support * h_i
@@ -139,35 +136,26 @@ def force_kernel(spec: PhysicsSpec):
                     if wp.static(viscous):
                         if w < zero:
                             dw_mean = half * (dw_i + dw_j)
-                            alpha_ij = params.viscosity_alpha
-                            beta_ij = params.viscosity_beta
+                            alpha_j = zero
                             if wp.static(time_dependent):
-                                alpha_ij = half * (alpha_i + alpha[j])
-                                beta_ij = params.viscosity_beta * alpha_ij / params.viscosity_alpha
-                            visc = pi_ij(
-                                w, r, half * (h_i + h_j), c_i, c_j, rho_i, rho_j,
-                                alpha_ij, beta_ij, params.viscosity_epsilon,
-                            )
+                                alpha_j = alpha[j]
+                            pi = viscosity_pair(params.viscosity, w, r, half * (h_i + h_j), c_i, c_j, rho_i, rho_j,
+                                           alpha_i, alpha_j)
                             if wp.static(balsara):
-                                div_j = wp.abs(velocity_divergence[j])
-                                f_j = div_j / (div_j + velocity_curl[j] + scalar(1.0e-4) * c_j / h_j + scalar(1.0e-30))
-                                visc = visc * half * (f_i + f_j)
-                            scale += visc * dw_mean
-                            heating += m_j * visc * w * dw_mean
+                                f_j = balsara_factor(velocity_divergence[j], velocity_curl[j], c_j, h_j)
+                                pi = pi * half * (f_i + f_j)
+                            scale += pi * dw_mean
+                            heating += m_j * pi * w * dw_mean
                     if wp.static(conductivity):
-                        rho_mean = half * (rho_i + rho_j)
-                        v_sig_u = wp.sqrt(wp.abs(pressure[i] - pressure[j]) / rho_mean)
-                        conduction += (m_j * params.conductivity_alpha * v_sig_u * (u_i - specific_energy[j])
-                                       / rho_mean * half * (dw_i + dw_j))
+                        conduction += conduction_pair(params.conductivity, m_j, pressure[i], pressure[j], rho_i,
+                                                      rho_j, u_i, specific_energy[j], dw_i, dw_j)
                     accel -= (m_j * scale) * unit
         acceleration[i] = accel
         signal_velocity[i] = v_sig_max
         if wp.static(entropy_changes):
-            entropy_rate[i] = (params.gamma - one) / wp.pow(rho_i, params.gamma - one) * (half * heating + conduction)
+            gamma = params.core.gamma
+            entropy_rate[i] = (gamma - one) / wp.pow(rho_i, gamma - one) * (half * heating + conduction)
         if wp.static(time_dependent):
-            source = wp.max(-velocity_divergence[i], zero) * (params.viscosity_alpha - alpha_i)
-            if wp.static(balsara):
-                source = source * f_i
-            alpha_rate[i] = source - (alpha_i - params.alpha_min) * params.alpha_decay * c_i / h_i
+            alpha_rate[i] = alpha_rate_of(params.viscosity, velocity_divergence[i], alpha_i, f_i, c_i, h_i)
 
     return compute_forces

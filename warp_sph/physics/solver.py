@@ -1,70 +1,46 @@
 """HydroSolver: owns the neighbour grid and the generated sweeps, and evaluates the time derivatives."""
 
 import functools
+import inspect
 import math
 
 import warp as wp
 
 from ..neighbors import NeighborGrid
-from ..precision import scalar_type, vector_type
+from ..precision import scalar_type
 from ..smoothing import get_smoothing_kernel
-from ..space import Domain
-from ..state import PERSISTENT_FIELDS, ParticleState
-from .density import AT_CAP, UNCONVERGED, density_kernel
+from ..initial_conditions import Domain
+from ..state import ParticleState
+from .density import density_kernel
 from .forces import force_kernel
 from .gravity.solver import GravitySolver
-from .spec import PhysicsSpec, physics_parameters_type
+from .smoothing_length import AT_CAP, UNCONVERGED
+from .spec import RunPlan, physics_parameters
 
 H_HEADROOM = 1.3
 """Adaptive h: the grid reaches this factor beyond the largest h, so h can grow for a batch of steps."""
 
 
+@functools.cache
+def argument_names(kernel) -> tuple[str, ...]:
+    """A kernel's argument names, in order: the sweeps name their arrays after the state fields."""
+    return tuple(inspect.signature(kernel.func).parameters)
+
+
 class HydroSolver:
     """Density, pressure, accelerations, entropy rates and signal velocities of a ParticleState."""
 
-    def __init__(
-        self,
-        spec: PhysicsSpec,
-        domain: Domain,
-        gamma: float,
-        max_smoothing_length: float,
-        particle_count: int,
-        device,
-        viscosity_alpha: float = 0.0,
-        viscosity_beta: float = 0.0,
-        viscosity_epsilon: float = 0.01,
-        eta: float = 1.2,
-        h_tolerance: float = 1e-4,
-        h_iterations: int = 30,
-        alpha_min: float = 0.1,
-        alpha_decay: float = 0.1,
-        conductivity_alpha: float = 0.0,
-        gravity=None,
-        cells_per_radius: int = 1,
-    ):
+    def __init__(self, plan: RunPlan, domain: Domain, max_smoothing_length: float, particle_count: int, device,
+                 cells_per_radius: int = 1):
+        spec = plan.spec
         self.spec = spec
         self.cells_per_radius = cells_per_radius
         self.domain = domain
         self.device = device
         self.particle_count = particle_count
         self.smoothing = get_smoothing_kernel(spec.smoothing_kernel)
-        params_type = physics_parameters_type(spec.dimension, spec.precision)
-        vec = vector_type(spec.dimension, spec.precision)
-        self.scalar = scalar = scalar_type(spec.precision)
-        params = params_type()
-        params.gamma = scalar(gamma)
-        params.viscosity_alpha = scalar(viscosity_alpha)
-        params.viscosity_beta = scalar(viscosity_beta)
-        params.viscosity_epsilon = scalar(viscosity_epsilon)
-        params.box_lower = vec(*domain.lower)
-        params.box_length = vec(*domain.lengths)
-        params.eta = scalar(eta)
-        params.h_tolerance = scalar(h_tolerance)
-        params.h_iterations = int(h_iterations)
-        params.alpha_min = scalar(alpha_min)
-        params.alpha_decay = scalar(alpha_decay)
-        params.conductivity_alpha = scalar(conductivity_alpha)
-        self.params = params
+        self.scalar = scalar_type(spec.precision)
+        self.params = physics_parameters(plan, domain)
         # Periodic minimum image needs the box to be at least two interaction radii long.
         periodic_lengths = [length for length, p in zip(domain.lengths, domain.periodic) if p]
         self.h_limit = (min(periodic_lengths) / (2.0 * self.smoothing.support * (1.0 + 1e-6))
@@ -75,9 +51,11 @@ class HydroSolver:
         self._resize_grid(max_smoothing_length * (H_HEADROOM if spec.adaptive_h else 1.0))
         self._density = density_kernel(spec)
         self._forces = force_kernel(spec)
-        # Gravity (a GravityOptions, or None: nothing compiled, nothing launched).
-        self.gravity = None if gravity is None else GravitySolver(gravity, spec.dimension, spec.precision,
-                                                                  spec.periodic, device, particle_count)
+        # Gravity: nothing compiled, nothing launched without its table.
+        self.gravity = None
+        if spec.gravity is not None:
+            self.gravity = GravitySolver(plan.config.physics.gravity, spec.gravity, spec.dimension, spec.precision,
+                                         device, particle_count)
         self.h_status = wp.zeros(2, dtype=wp.int32, device=device)
         self._h_max_buffer = wp.zeros(1, dtype=wp.float64, device=device)
         self.h_cap_hits = 0
@@ -93,47 +71,30 @@ class HydroSolver:
         self.grid = NeighborGrid(self.domain, self.smoothing.support * h_cap, self.spec.precision,
                                  self.particle_count, self.device, self.cells_per_radius)
         s = self.scalar
-        self.params.grid_lower = self.grid.grid_lower
-        self.params.grid_scale = self.grid.grid_scale
-        self.params.query_radius = s(self.grid.query_radius)
-        self.params.grid_max_scale = s(self.grid.max_scale)
-        self.params.h_max = s(h_cap)
+        core = self.params.core
+        core.grid_lower = self.grid.grid_lower
+        core.grid_scale = self.grid.grid_scale
+        core.query_radius = s(self.grid.query_radius)
+        core.grid_max_scale = s(self.grid.max_scale)
+        core.h_max = s(h_cap)
         self.h_cap = h_cap
         self.grid_generation += 1
 
     def update_neighbors(self, state: ParticleState):
         self.grid.build(state.position)
 
+    def _launch(self, kernel, state: ParticleState):
+        """Launch a sweep with its arguments looked up by name: the grid, the parameters, the solver's
+        h-status counters, and otherwise the state field of that name (None where not allocated)."""
+        special = {"grid": self.grid.id, "params": self.params, "h_status": self.h_status}
+        arguments = [special[name] if name in special else state.array(name) for name in argument_names(kernel)]
+        wp.launch(kernel, dim=state.particle_count, inputs=arguments, device=self.device)
+
     def compute_density(self, state: ParticleState):
-        wp.launch(
-            self._density,
-            dim=state.particle_count,
-            inputs=[self.grid.id, self.params, state.position, state.mass, state.smoothing_length, state.entropy],
-            outputs=[state.density, state.pressure, state.sound_speed, state.omega, self.h_status, state.velocity,
-                     state.velocity_divergence, state.velocity_curl, state.specific_energy],
-            device=self.device,
-        )
+        self._launch(self._density, state)
 
     def compute_forces(self, state: ParticleState):
-        wp.launch(
-            self._forces,
-            dim=state.particle_count,
-            inputs=[
-                self.grid.id,
-                self.params,
-                state.position,
-                state.velocity,
-                state.mass,
-                state.smoothing_length,
-                state.density,
-                state.pressure,
-                state.sound_speed,
-            ],
-            outputs=[state.acceleration, state.signal_velocity, state.entropy_rate, state.omega,
-                     state.velocity_divergence, state.velocity_curl, state.alpha, state.alpha_rate,
-                     state.specific_energy],
-            device=self.device,
-        )
+        self._launch(self._forces, state)
 
     def evaluate(self, state: ParticleState):
         """Rebuild the grid from the current positions and run both sweeps."""
@@ -173,10 +134,8 @@ class HydroSolver:
         again (nearly) the identity. `scratch` maps dtype -> a spare array, reused between sorts.
         """
         self.update_neighbors(state)
-        for name in PERSISTENT_FIELDS:
+        for name in state.layout.persistent_names:
             array = getattr(state, name)
-            if array is None:
-                continue
             spare = scratch.get(array.dtype)
             if spare is None:
                 spare = wp.empty_like(array)

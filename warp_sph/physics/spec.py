@@ -1,14 +1,36 @@
-"""Compile-time choices of a run and the runtime parameter struct of its kernels."""
+"""The one translation from a validated config and the particles to what the kernels see.
+
+`plan_run(config, initial)` gives
+- the compile key `PhysicsSpec` (everything that changes the generated code; it keys the kernel
+  caches), with one attribute per term holding that term's own key,
+- the state layout (core fields, the enabled terms' fields, the RK2 start copies),
+- the integrator scheme;
+`physics_parameters(plan)` fills the runtime parameter struct of the sweeps, one nested wp.struct
+per term (`params.viscosity.alpha`), from the same tables.
+
+Nothing else reads a term's table for the kernels: a term is added by writing its module (table,
+key, fields, parameters, wp.funcs, see terms.py), listing it in TERMS and calling its functions from
+a sweep.
+"""
 
 import functools
 from dataclasses import dataclass
 
+import numpy as np
 import warp as wp
 
 from ..precision import grid_vector_type, scalar_type, vector_type
+from ..state import CORE_FIELDS, ENTROPY_RATE, FROZEN, StateLayout, start_copy
+from . import conductivity, smoothing_length, viscosity
+from .gravity import shared as gravity
+from .gravity.shared import GravitySpec
+from .terms import table_of
+from .viscosity import ViscositySpec
 
-VISCOSITY_MODELS = ("monaghan_gingold", "signal_velocity")
-VISCOSITY_SWITCHES = ("none", "balsara", "morris_monaghan", "morris_monaghan_balsara")
+TERMS = (smoothing_length.TERM, conductivity.TERM, viscosity.TERM, gravity.TERM)
+"""Every optional term, in the order of their fields in the state (and in checkpoints)."""
+
+CORE_LABELS = ["density_summation", "entropy_eos", "pressure_force", "cfl_signal_velocity"]
 
 
 @dataclass(frozen=True)
@@ -19,85 +41,164 @@ class PhysicsSpec:
     precision: str
     smoothing_kernel: str
     periodic: tuple[bool, ...]
-    viscosity: str | None
-    """None, or one of VISCOSITY_MODELS."""
-    frozen_particles: bool
+    frozen_particles: bool = False
     """Buffer particles that keep their velocity and entropy (shock-tube ends)."""
-    adaptive_h: bool = False
-    """Solve h_i = eta (m_i / rho_i)^(1/d) with the density, and add the grad-h terms Omega_i."""
-    viscosity_switch: str = "none"
-    """One of VISCOSITY_SWITCHES: Balsara's shear limiter, a time-dependent alpha, or both."""
-    conductivity: bool = False
-    """Artificial conductivity of thermal energy (Price 2008), applied through the entropy."""
-    gravity_external: str = "none"
-    """Gravity (physics/gravity/): none, uniform or point_mass external field."""
-    self_gravity: bool = False
-    """Self-gravity (open boundaries only), by `gravity_method`."""
-    gravity_softening: str = "plummer"
-    """Softening of the self-gravity: plummer or kernel."""
     single_h: bool = False
     """Every particle has the same constant h: the force sweep reads no neighbour h and evaluates
     one kernel gradient per pair instead of two."""
-    gravity_method: str = "direct"
-    """Self-gravity solver: direct (O(N^2) sum) or tree (Barnes-Hut, physics/gravity/tree.py)."""
-
-    @property
-    def gravity(self) -> bool:
-        """A gravity sweep is compiled and launched after the force sweep."""
-        return self.gravity_external != "none" or self.self_gravity
-
-    @property
-    def entropy_changes(self) -> bool:
-        """Some term (viscosity or conductivity) changes the entropy: dA/dt is computed and integrated."""
-        return self.viscosity is not None or self.conductivity
-
-    @property
-    def balsara(self) -> bool:
-        return self.viscosity is not None and self.viscosity_switch in ("balsara", "morris_monaghan_balsara")
-
-    @property
-    def time_dependent_alpha(self) -> bool:
-        return self.viscosity is not None and self.viscosity_switch.startswith("morris_monaghan")
-
-    @property
-    def velocity_gradients(self) -> bool:
-        """div v and |curl v| are needed (by either switch)."""
-        return self.balsara or self.time_dependent_alpha
+    adaptive_h: bool = False
+    """smoothing_length.TERM: solve h with the density, add the grad-h terms Omega_i."""
+    conductivity: bool = False
+    """conductivity.TERM: artificial conductivity of thermal energy (Price 2008), through the entropy."""
+    viscosity: ViscositySpec | None = None
+    """viscosity.TERM: model and switch, or None."""
+    gravity: GravitySpec | None = None
+    """gravity.TERM: external field, self-gravity, softening, method; a gravity sweep follows the forces."""
 
     def __post_init__(self):
-        if self.viscosity is not None and self.viscosity not in VISCOSITY_MODELS:
-            raise ValueError(f"viscosity model {self.viscosity!r}: must be one of {', '.join(VISCOSITY_MODELS)}")
-        if self.viscosity_switch not in VISCOSITY_SWITCHES:
-            raise ValueError(f"viscosity switch {self.viscosity_switch!r}: must be one of {', '.join(VISCOSITY_SWITCHES)}")
         if len(self.periodic) != self.dimension:
             raise ValueError("periodic must have one flag per dimension")
 
+    def enabled(self, term) -> bool:
+        return bool(getattr(self, term.name))
+
+    @property
+    def entropy_changes(self) -> bool:
+        """Some term changes the entropy: dA/dt is computed and integrated."""
+        return any(term.changes_entropy and self.enabled(term) for term in TERMS)
+
+    @property
+    def velocity_gradients(self) -> bool:
+        """div v and |curl v| are estimated in the density sweep (a term's key asks for them)."""
+        return any(getattr(getattr(self, term.name), "velocity_gradients", False) for term in TERMS)
+
+    @property
+    def compiled_terms(self) -> list[str]:
+        """What the kernels contain (metadata.json and `warp-sph check`), from the terms' own labels."""
+        labels = list(CORE_LABELS)
+        for term in TERMS:
+            if self.enabled(term):
+                labels += term.labels(getattr(self, term.name))
+        if self.frozen_particles:
+            labels.append("frozen_buffer_particles")
+        return labels
+
+
+@dataclass(frozen=True)
+class RunPlan:
+    """The result of the translation: compile key, state layout, integrator scheme, and the tables."""
+
+    spec: PhysicsSpec
+    layout: StateLayout
+    scheme: str
+    config: object
+    """The validated tables (warp_sph.config.Tables or Config) the plan was made from."""
+
+    def table(self, term):
+        return table_of(self.config, term.table)
+
+
+def plan_run(config, initial) -> RunPlan:
+    """Translate the config tables and the initial conditions into what the kernels need.
+
+    Raises ConfigError for a term whose table does not fit the particles (e.g. a gravity vector with
+    the wrong number of components).
+    """
+    keys = {}
+    for term in TERMS:
+        table = table_of(config, term.table)
+        key = term.key(table)
+        if key:
+            term.check(table, initial)
+        keys[term.name] = key
+    h = initial.smoothing_lengths
+    spec = PhysicsSpec(
+        dimension=initial.domain.dimension,
+        precision=config.run.precision,
+        smoothing_kernel=config.smoothing.kernel,
+        periodic=tuple(initial.domain.periodic),
+        frozen_particles=initial.frozen is not None and bool(np.any(initial.frozen)),
+        single_h=not keys["adaptive_h"] and bool(np.all(h == h[0])),
+        **keys,
+    )
+    scheme = config.integrator.resolve(viscous=spec.viscosity is not None)
+    fields = list(CORE_FIELDS)
+    if spec.entropy_changes:
+        fields.append(ENTROPY_RATE)
+    if spec.frozen_particles:
+        fields.append(FROZEN)
+    for term in TERMS:
+        key = getattr(spec, term.name)
+        if key:
+            fields += [f for f in term.fields if f.when(key)]
+    if scheme == "rk2":
+        fields += [start_copy(f) for f in list(fields) if f.rk2_start]
+    layout = StateLayout(spec.dimension, spec.precision, tuple(fields), declared_fields())
+    return RunPlan(spec, layout, scheme, config)
+
 
 @functools.cache
-def physics_parameters_type(dimension: int, precision: str):
-    """A wp.struct of the runtime parameters shared by the sweeps (values may change without recompiling)."""
+def declared_fields() -> frozenset[str]:
+    """Every field name a run may allocate (the state sets the others to None)."""
+    names = [f.name for f in CORE_FIELDS] + [ENTROPY_RATE.name, FROZEN.name]
+    candidates = list(CORE_FIELDS)
+    for term in TERMS:
+        names += [f.name for f in term.fields]
+        candidates += list(term.fields)
+    names += [start_copy(f).name for f in candidates if f.rk2_start]
+    return frozenset(names)
+
+
+@functools.cache
+def core_parameters_type(dimension: int, precision: str):
     scalar = scalar_type(precision)
     vec = vector_type(dimension, precision)
     grid_vec = grid_vector_type(precision)
 
     @wp.struct
-    class PhysicsParameters:
+    class CoreParameters:
         gamma: scalar
-        viscosity_alpha: scalar
-        viscosity_beta: scalar
-        viscosity_epsilon: scalar
         box_lower: vec
         box_length: vec
         grid_lower: grid_vec
         grid_scale: grid_vec
         query_radius: scalar
         grid_max_scale: scalar
-        eta: scalar
-        h_tolerance: scalar
         h_max: scalar
-        h_iterations: int
-        alpha_min: scalar
-        alpha_decay: scalar
-        conductivity_alpha: scalar
+        """Largest h the neighbour grid reaches (the cap of the adaptive h solve)."""
 
-    return PhysicsParameters
+    return CoreParameters
+
+
+@functools.cache
+def physics_parameters_type(dimension: int, precision: str):
+    """A wp.struct of the runtime parameters of the sweeps: `core` and one nested struct per term that has one."""
+    members = {"core": core_parameters_type(dimension, precision)}
+    for term in TERMS:
+        if term.parameters_type is not None:
+            members[term.name] = term.parameters_type(dimension, precision)
+    cls = type("PhysicsParameters", (), {"__annotations__": members, "__module__": __name__,
+                                         "__qualname__": "PhysicsParameters"})
+    return wp.struct(cls)
+
+
+def physics_parameters(plan: RunPlan, domain):
+    """The runtime parameters of the sweeps for `plan` (grid entries are set by the solver)."""
+    spec = plan.spec
+    scalar = scalar_type(spec.precision)
+    vec = vector_type(spec.dimension, spec.precision)
+    params = physics_parameters_type(spec.dimension, spec.precision)()
+    params.core.gamma = scalar(plan.config.eos.gamma)
+    params.core.box_lower = vec(*domain.lower)
+    params.core.box_length = vec(*domain.lengths)
+    for term in TERMS:
+        if term.parameters_type is None or not spec.enabled(term):
+            continue
+        struct = getattr(params, term.name)
+        types = term.parameters_type(spec.dimension, spec.precision).vars
+        for name, value in term.parameters(plan.table(term)).items():
+            setattr(struct, name, types[name].type(value))
+    return params
+
+
+__all__ = ["PhysicsSpec", "RunPlan", "TERMS", "physics_parameters", "physics_parameters_type", "plan_run"]

@@ -1,4 +1,4 @@
-"""Artificial viscosity Pi_ij, applied only to approaching pairs (v_ij . r_ij < 0).
+"""Artificial viscosity Pi_ij, applied only to approaching pairs (v_ij . r_ij < 0), and its switches.
 
 monaghan_gingold (Monaghan & Gingold 1983, J. Comput. Phys. 52, 374):
     mu_ij = h_ij (v_ij . r_ij) / (r_ij^2 + epsilon h_ij^2)
@@ -8,13 +8,118 @@ signal_velocity (Monaghan 1997, J. Comput. Phys. 136, 298; the form of Springel 
     Pi_ij = -alpha/2 v_sig w_ij / rho_ij
 Bars are arithmetic means of the pair. Pi_ij >= 0, and it generates entropy
     dA_i/dt = 1/2 (gamma - 1) / rho_i^(gamma - 1) sum_j m_j Pi_ij v_ij . grad_i W_ij  (>= 0).
+
+Switches (`switch`, compiled in only when chosen; they need the velocity gradients of sweep 1):
+  balsara (Balsara 1995): Pi_ij *= (f_i + f_j)/2, f_i = |div v|_i / (|div v|_i + |curl v|_i + 1e-4 c_i/h_i);
+  morris_monaghan (Morris & Monaghan 1997): per-particle alpha_i with
+      d alpha_i/dt = -(alpha_i - alpha_min) decay c_i / h_i + max(-div v_i, 0) (alpha_max - alpha_i),
+  alpha_ij = (alpha_i + alpha_j)/2 replaces alpha (alpha_max = the configured alpha) and the quadratic
+  term scales with alpha_ij / alpha_max; morris_monaghan_balsara multiplies the source by f_i.
+  The integrator keeps alpha_i within [alpha_min, alpha_max].
+
+This module owns the `[physics.viscosity]` table, the compile key, the runtime parameters, the
+per-particle fields of the switches and the wp.funcs that forces.py calls under `wp.static`.
 """
 
 import functools
+from dataclasses import dataclass
+from types import SimpleNamespace
 
 import warp as wp
 
 from ..precision import scalar_type
+from ..schema import Table, at_least, option, positive
+from .terms import Field, Term
+
+VISCOSITY_MODELS = ("monaghan_gingold", "signal_velocity")
+VISCOSITY_SWITCHES = ("none", "balsara", "morris_monaghan", "morris_monaghan_balsara")
+
+
+class ViscosityConfig(Table):
+    """[physics.viscosity]: artificial viscosity; the table's presence enables it."""
+
+    model: str = option("monaghan_gingold", "form of Pi_ij", choices=VISCOSITY_MODELS)
+    alpha: float = option(1.0, "linear (bulk) coefficient", check=at_least(0.0))
+    beta: float = option(2.0, "quadratic coefficient (monaghan_gingold; use 3 for signal_velocity)",
+                         check=at_least(0.0))
+    epsilon: float = option(0.01, "monaghan_gingold: softening of mu_ij, in units of h^2", check=positive)
+    switch: str = option("none", "balsara: shear limiter (Balsara 1995); morris_monaghan: time-dependent alpha in "
+                         "[alpha_min, alpha] (Morris & Monaghan 1997); morris_monaghan_balsara: both",
+                         choices=VISCOSITY_SWITCHES)
+    alpha_min: float = option(0.1, "morris_monaghan: floor of the time-dependent alpha", check=at_least(0.0))
+    decay: float = option(0.1, "morris_monaghan: alpha decays on the time scale h / (decay c)", check=positive)
+
+
+@dataclass(frozen=True)
+class ViscositySpec:
+    """The compile-time choices of the viscosity (part of PhysicsSpec)."""
+
+    model: str
+    switch: str = "none"
+
+    @property
+    def balsara(self) -> bool:
+        return self.switch in ("balsara", "morris_monaghan_balsara")
+
+    @property
+    def time_dependent_alpha(self) -> bool:
+        return self.switch.startswith("morris_monaghan")
+
+    @property
+    def velocity_gradients(self) -> bool:
+        """div v and |curl v| are needed (by either switch)."""
+        return self.balsara or self.time_dependent_alpha
+
+
+def parameters_type(dimension: int, precision: str):
+    """The wp.struct of the runtime parameters (the same for every dimension)."""
+    return _parameters_type(precision)
+
+
+@functools.cache
+def _parameters_type(precision: str):
+    scalar = scalar_type(precision)
+
+    @wp.struct
+    class ViscosityParameters:
+        alpha: scalar
+        """The coefficient; with a time-dependent switch, its maximum."""
+        beta: scalar
+        epsilon: scalar
+        alpha_min: scalar
+        decay: scalar
+
+    return ViscosityParameters
+
+
+def _labels(key: ViscositySpec) -> list[str]:
+    labels = [f"viscosity:{key.model}", "viscous_entropy_rate"]
+    if key.switch != "none":
+        labels.append(f"viscosity_switch:{key.switch}")
+    return labels
+
+
+TERM = Term(
+    name="viscosity",
+    table="physics.viscosity",
+    key=lambda table: None if table is None else ViscositySpec(table.model, table.switch),
+    fields=(
+        Field("velocity_divergence", "scalar", "viscosity switches: SPH estimate of div v [1/time]",
+              when=lambda key: key.velocity_gradients),
+        Field("velocity_curl", "scalar", "viscosity switches: |curl v| [1/time]",
+              when=lambda key: key.velocity_gradients),
+        # Starts at the maximum: initial discontinuities need full viscosity at once.
+        Field("alpha", "scalar", "time-dependent viscosity: per-particle alpha [1]", persistent=True, rk2_start=True,
+              when=lambda key: key.time_dependent_alpha, initial=lambda table: table.alpha),
+        Field("alpha_rate", "scalar", "time-dependent viscosity: d alpha / dt [1/time]",
+              when=lambda key: key.time_dependent_alpha),
+    ),
+    parameters_type=parameters_type,
+    parameters=lambda table: {"alpha": table.alpha, "beta": table.beta, "epsilon": table.epsilon,
+                              "alpha_min": table.alpha_min, "decay": table.decay},
+    labels=_labels,
+    changes_entropy=True,
+)
 
 
 @functools.cache
@@ -52,3 +157,43 @@ def viscosity_function(model: str, precision: str):
     else:
         raise ValueError(f"viscosity model {model!r} is unknown")
     return pi_ij
+
+
+@functools.cache
+def viscosity_functions(key: ViscositySpec, precision: str) -> SimpleNamespace:
+    """The wp.funcs the force sweep calls for viscosity `key`:
+
+    pair(params, w, r, h_mean, c_i, c_j, rho_i, rho_j, alpha_i, alpha_j) -> Pi_ij (before the Balsara factor),
+    balsara_factor(div_v, curl_v, c, h) -> f, alpha_rate(params, div_v, alpha, f, c, h) -> d alpha / dt.
+    """
+    scalar = scalar_type(precision)
+    params_type = _parameters_type(precision)
+    pi_ij = viscosity_function(key.model, precision)
+    time_dependent = key.time_dependent_alpha
+    balsara = key.balsara
+    half = scalar(0.5)
+    zero = scalar(0.0)
+
+    @wp.func
+    def pair(p: params_type, w: scalar, r: scalar, h_mean: scalar, c_i: scalar, c_j: scalar, rho_i: scalar,
+             rho_j: scalar, alpha_i: scalar, alpha_j: scalar):
+        alpha_ij = p.alpha
+        beta_ij = p.beta
+        if wp.static(time_dependent):
+            alpha_ij = half * (alpha_i + alpha_j)
+            beta_ij = p.beta * alpha_ij / p.alpha
+        return pi_ij(w, r, h_mean, c_i, c_j, rho_i, rho_j, alpha_ij, beta_ij, p.epsilon)
+
+    @wp.func
+    def balsara_factor(div_v: scalar, curl_v: scalar, c: scalar, h: scalar):
+        d = wp.abs(div_v)
+        return d / (d + curl_v + scalar(1.0e-4) * c / h + scalar(1.0e-30))
+
+    @wp.func
+    def alpha_rate(p: params_type, div_v: scalar, alpha: scalar, f: scalar, c: scalar, h: scalar):
+        source = wp.max(-div_v, zero) * (p.alpha - alpha)
+        if wp.static(balsara):
+            source = source * f
+        return source - (alpha - p.alpha_min) * p.decay * c / h
+
+    return SimpleNamespace(pair=pair, balsara_factor=balsara_factor, alpha_rate=alpha_rate)

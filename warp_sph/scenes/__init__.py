@@ -1,10 +1,15 @@
-"""Scene types: each turns its `[scene]` table into particles (see `warp-sph scenes`)."""
+"""Scene types: each turns its `[scene]` table into particles (see `warp-sph scenes`).
 
-from dataclasses import dataclass
+A scene module defines NAME, DESCRIPTION, its table `SceneConfig` (a schema.Table) and
+`build(config) -> Scene` (warp_sph.initial_conditions), and is listed once in SCENES below.
+"""
+
+from dataclasses import dataclass, replace
 from typing import Callable, Literal
 
 from pydantic import create_model
 
+from ..initial_conditions import Scene
 from . import evrard, gresho, hydrostatic_atmosphere, kelvin_helmholtz, noh, polytrope, rayleigh_taylor, riemann_1d, sedov
 
 
@@ -28,3 +33,9 @@ SCENES: dict[str, SceneType] = {
     for module in (riemann_1d, kelvin_helmholtz, sedov, gresho, noh, hydrostatic_atmosphere, rayleigh_taylor, evrard,
                    polytrope)
 }
+
+
+def build_scene(config) -> Scene:
+    """The particles of a validated config (warp_sph.config.Config), with the config and description attached."""
+    scene_type = SCENES[config.scene_type]
+    return replace(scene_type.build(config), config=config, description=scene_type.description)

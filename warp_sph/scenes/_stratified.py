@@ -45,6 +45,8 @@ from typing import Callable
 
 import numpy as np
 
+from ..engine import Engine
+from ..initial_conditions import Domain, InitialConditions
 from ..schema import ConfigError
 
 LATTICES = ("mapped", "isotropic")
@@ -206,8 +208,6 @@ def build_column(cumulative, density, height: float, width: float, mass: float, 
 
 def column_domain(column: StratifiedColumn, width: float, dimension: int, margin: float):
     """The box: periodic in x (2D) over [0, width); open in y around the walls, widened by `margin`."""
-    from ..space import Domain
-
     y = column.positions[:, -1]
     lo, hi = float(y.min()) - margin, float(y.max()) + margin
     if dimension == 1:
@@ -227,7 +227,7 @@ class Equilibrium:
     """particles whose adaptive h sits at the periodic limit (width / (2 support)): the box is too narrow."""
 
 
-def hydrostatic_equilibrium(initial, column: StratifiedColumn, options, device, g0: float, y_ref: float,
+def hydrostatic_equilibrium(initial, column: StratifiedColumn, config, g0: float, y_ref: float,
                             p_ref: float, gamma: float, refinements: int = 0) -> Equilibrium:
     """Row pressures for the unperturbed column `initial` (velocities ignored; see the module docstring).
 
@@ -235,15 +235,14 @@ def hydrostatic_equilibrium(initial, column: StratifiedColumn, options, device, 
 
         P_k += int_{y_ref}^{y_k} rho a_y dy      (a_y: the row-mean residual acceleration of the gas rows)
 
-    each from one force evaluation of the run's own kernels: for a smooth residual this is the
-    pressure change that cancels it, so the passes converge on the discrete equilibrium of rows that
-    are exact translates (the mapped and uniform lattices). Positions are never moved.
+    each from one force evaluation of the run's own kernels (an Engine built from the run's config):
+    for a smooth residual this is the pressure change that cancels it, so the passes converge on the
+    discrete equilibrium of rows that are exact translates (the mapped and uniform lattices).
+    Positions are never moved.
     """
-    from ..simulation import InitialConditions, Simulation
-
     at_rest = InitialConditions(initial.positions, np.zeros_like(initial.velocities), initial.masses,
                                 initial.entropies, initial.smoothing_lengths, initial.domain, initial.frozen)
-    sim = Simulation(at_rest, options, device=device)
+    sim = Engine(at_rest, config)
     rho = sim.get("density")
     h = sim.get("smoothing_length")
     capped = int(np.count_nonzero(h >= 0.999 * sim.solver.h_limit))

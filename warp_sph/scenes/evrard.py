@@ -13,8 +13,10 @@ Needs `[physics.gravity] self_gravity = true`; the gravitational constant is phy
 
 import numpy as np
 
+from ..analysis.self_gravity import evrard_density, evrard_radius
+from ..initial_conditions import Domain, InitialConditions, Scene
 from ..schema import ConfigError, Table, at_least, option, positive
-from ..space import Domain
+from ..smoothing.config import smoothing_lengths
 from ._sphere import stretched_sphere
 
 NAME = "evrard"
@@ -40,10 +42,7 @@ def require_self_gravity(config, scene: str) -> float:
     return gravity.G
 
 
-def build(config):
-    from ..analysis.self_gravity import evrard_density, evrard_radius
-    from ..scene import Scene, smoothing_lengths, solver_options
-    from ..simulation import InitialConditions
+def build(config) -> Scene:
 
     s = config.scene
     G = require_self_gravity(config, NAME)
@@ -61,10 +60,10 @@ def build(config):
         velocities=np.zeros_like(positions),
         masses=masses,
         entropies=entropies,
-        smoothing_lengths=smoothing_lengths(config, masses, density, 3),
+        smoothing_lengths=smoothing_lengths(config.smoothing, masses, density, 3),
         domain=Domain((-half,) * 3, (half,) * 3, (False,) * 3),
         internal_energies=np.full(count, u),
     )
     info = {"centre": [0.0, 0.0, 0.0], "G": G, "mass": s.mass, "radius": s.radius,
             "internal_energy": u}
-    return Scene(config, initial, solver_options(config), DESCRIPTION, info=info)
+    return Scene(initial, info=info)

@@ -8,8 +8,10 @@ Particles start on a square lattice of `resolution` per unit length.
 
 import numpy as np
 
+from ..analysis.profiles import gresho_pressure, gresho_velocity
+from ..initial_conditions import Domain, InitialConditions, Scene
 from ..schema import Table, at_least, option, positive
-from ..space import Domain
+from ..smoothing.config import smoothing_lengths
 
 NAME = "gresho"
 DESCRIPTION = "2D Gresho-Chan vortex, periodic unit square (steady state)"
@@ -20,10 +22,7 @@ class SceneConfig(Table):
     density: float = option(1.0, "uniform density", check=positive)
 
 
-def build(config):
-    from ..analysis.profiles import gresho_pressure, gresho_velocity
-    from ..scene import Scene, smoothing_lengths, solver_options
-    from ..simulation import InitialConditions
+def build(config) -> Scene:
 
     s = config.scene
     spacing = 1.0 / s.resolution
@@ -38,7 +37,7 @@ def build(config):
         velocities=gresho_velocity(positions),
         masses=masses,
         entropies=pressure / s.density**config.eos.gamma,
-        smoothing_lengths=smoothing_lengths(config, masses, density, 2),
+        smoothing_lengths=smoothing_lengths(config.smoothing, masses, density, 2),
         domain=Domain((0.0, 0.0), (1.0, 1.0), (True, True)),
     )
-    return Scene(config, initial, solver_options(config), DESCRIPTION)
+    return Scene(initial)

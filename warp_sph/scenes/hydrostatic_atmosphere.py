@@ -28,8 +28,10 @@ The analytic profile is `Scene.info["profile"]` (compare with warp_sph.analysis.
 import math
 import numpy as np
 
+from ..initial_conditions import InitialConditions, Scene
 from ..schema import ConfigError, Table, at_least, option, positive
 from ..smoothing import get_smoothing_kernel
+from ..smoothing.config import smoothing_lengths
 from . import _stratified as strat
 
 NAME = "hydrostatic_atmosphere"
@@ -71,9 +73,7 @@ def profile(s: SceneConfig, g0: float):
     return density, pressure, cumulative
 
 
-def build(config):
-    from ..scene import Scene, smoothing_lengths, solver_options
-    from ..simulation import InitialConditions
+def build(config) -> Scene:
 
     s = config.scene
     d = s.dimension
@@ -103,11 +103,10 @@ def build(config):
     masses = np.full(count, mass)
     y = column.positions[:, -1]
     domain = strat.column_domain(column, width, d, margin=max(wall_bottom, wall_top))
-    options = solver_options(config)
     zero_velocity = np.zeros((count, d))
     guess = InitialConditions(column.positions, zero_velocity, masses, pressure(y) / density(y) ** config.eos.gamma,
-                              smoothing_lengths(config, masses, density(y), d), domain, column.frozen)
-    eq = strat.hydrostatic_equilibrium(guess, column, options, config.run.device, g0, 0.0, float(pressure(0.0)),
+                              smoothing_lengths(config.smoothing, masses, density(y), d), domain, column.frozen)
+    eq = strat.hydrostatic_equilibrium(guess, column, config, g0, 0.0, float(pressure(0.0)),
                                        config.eos.gamma, s.refinements)
     strat.check_width(eq, width, kernel.support)
     if not np.all(eq.row_pressure > 0.0):
@@ -128,4 +127,4 @@ def build(config):
         "equilibrium_residuals": eq.residuals,
         "wall_rows": (column.gas_rows.start, len(column.rows.heights) - column.gas_rows.stop),
     }
-    return Scene(config, initial, options, DESCRIPTION, info=info)
+    return Scene(initial, info=info)

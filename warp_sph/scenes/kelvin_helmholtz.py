@@ -9,8 +9,9 @@ is represented with nearly equal masses.
 
 import numpy as np
 
+from ..initial_conditions import Domain, InitialConditions, Scene
 from ..schema import Table, at_least, option, positive
-from ..space import Domain
+from ..smoothing.config import smoothing_lengths
 
 NAME = "kelvin_helmholtz"
 DESCRIPTION = "2D Kelvin-Helmholtz instability (McNally, Lyra & Passy 2012), periodic unit square"
@@ -58,9 +59,7 @@ def _lattice(count_x: int, y_lo: float, y_hi: float, rows: int):
     return np.stack([X.ravel() % 1.0, Y.ravel()], axis=1), dx * dy
 
 
-def build(config):
-    from ..scene import Scene, smoothing_lengths, solver_options
-    from ..simulation import InitialConditions
+def build(config) -> Scene:
 
     s = config.scene
     n_outer = s.resolution
@@ -84,7 +83,7 @@ def build(config):
         velocities=np.stack([vx, vy], axis=1),
         masses=masses,
         entropies=np.full(len(positions), s.pressure) / density**gamma,
-        smoothing_lengths=smoothing_lengths(config, masses, density, 2),
+        smoothing_lengths=smoothing_lengths(config.smoothing, masses, density, 2),
         domain=Domain((0.0, 0.0), (1.0, 1.0), (True, True)),
     )
-    return Scene(config, initial, solver_options(config), DESCRIPTION)
+    return Scene(initial)

@@ -8,8 +8,9 @@ the gas outside keeps streaming in, so the solution is valid for r < extent - t.
 
 import numpy as np
 
+from ..initial_conditions import Domain, InitialConditions, Scene
 from ..schema import Table, option, positive
-from ..space import Domain
+from ..smoothing.config import smoothing_lengths
 
 NAME = "noh"
 DESCRIPTION = "Noh implosion (2D/3D), cold gas converging on the origin, open box"
@@ -22,9 +23,7 @@ class SceneConfig(Table):
     pressure: float = option(1.0e-6, "ambient pressure floor", check=positive)
 
 
-def build(config):
-    from ..scene import Scene, smoothing_lengths, solver_options
-    from ..simulation import InitialConditions
+def build(config) -> Scene:
 
     s = config.scene
     d = s.dimension
@@ -43,7 +42,7 @@ def build(config):
         velocities=velocities,
         masses=masses,
         entropies=np.full(count, s.pressure),
-        smoothing_lengths=smoothing_lengths(config, masses, density, d),
+        smoothing_lengths=smoothing_lengths(config.smoothing, masses, density, d),
         domain=Domain((-margin,) * d, (margin,) * d, (False,) * d),
     )
-    return Scene(config, initial, solver_options(config), DESCRIPTION)
+    return Scene(initial)

@@ -13,8 +13,10 @@ Needs `[physics.gravity] self_gravity = true` and `eos.gamma = 2`.
 
 import numpy as np
 
+from ..analysis.self_gravity import LaneEmden1
+from ..initial_conditions import Domain, InitialConditions, Scene
 from ..schema import ConfigError, Table, at_least, option, positive
-from ..space import Domain
+from ..smoothing.config import smoothing_lengths
 from ._sphere import stretched_sphere
 from .evrard import require_self_gravity
 
@@ -31,10 +33,7 @@ class SceneConfig(Table):
     radius: float = option(1.0, "radius R = pi alpha", unit="length", check=positive)
 
 
-def build(config):
-    from ..analysis.self_gravity import LaneEmden1
-    from ..scene import Scene, smoothing_lengths, solver_options
-    from ..simulation import InitialConditions
+def build(config) -> Scene:
 
     s = config.scene
     G = require_self_gravity(config, NAME)
@@ -52,9 +51,9 @@ def build(config):
         velocities=np.zeros_like(positions),
         masses=masses,
         entropies=np.full(count, profile.K),
-        smoothing_lengths=smoothing_lengths(config, masses, density, 3),
+        smoothing_lengths=smoothing_lengths(config.smoothing, masses, density, 3),
         domain=Domain((-half,) * 3, (half,) * 3, (False,) * 3),
     )
     info = {"centre": [0.0, 0.0, 0.0], "G": G, "mass": s.mass, "radius": s.radius, "K": profile.K,
             "central_density": profile.central_density, "dynamical_time": profile.dynamical_time}
-    return Scene(config, initial, solver_options(config), DESCRIPTION, info=info)
+    return Scene(initial, info=info)

@@ -47,8 +47,10 @@ grow the mode at 64 either (uniform packing, eigenmode seed).
 import math
 import numpy as np
 
+from ..initial_conditions import InitialConditions, Scene
 from ..schema import ConfigError, Table, at_least, option, positive
 from ..smoothing import get_smoothing_kernel
+from ..smoothing.config import smoothing_lengths
 from . import _stratified as strat
 
 NAME = "rayleigh_taylor"
@@ -125,9 +127,7 @@ def seed_velocity(s: SceneConfig, positions: np.ndarray) -> np.ndarray:
     return np.stack([np.zeros_like(vy), vy], axis=1)
 
 
-def build(config):
-    from ..scene import Scene, smoothing_lengths, solver_options
-    from ..simulation import InitialConditions
+def build(config) -> Scene:
 
     s = config.scene
     if not s.interface < s.height:
@@ -161,10 +161,9 @@ def build(config):
     count = len(y)
     domain = strat.column_domain(column, s.width, 2, margin=max(walls))
     gamma = config.eos.gamma
-    options = solver_options(config)
     guess = InitialConditions(column.positions, np.zeros((count, 2)), masses, pressure(y) / density(y) ** gamma,
-                              smoothing_lengths(config, masses, density(y), 2), domain, column.frozen)
-    eq = strat.hydrostatic_equilibrium(guess, column, options, config.run.device, g0, s.interface, s.pressure,
+                              smoothing_lengths(config.smoothing, masses, density(y), 2), domain, column.frozen)
+    eq = strat.hydrostatic_equilibrium(guess, column, config, g0, s.interface, s.pressure,
                                        gamma, s.refinements)
     strat.check_width(eq, s.width, kernel.support)
     if not np.all(eq.row_pressure > 0.0):
@@ -188,4 +187,4 @@ def build(config):
         "initial_sph_density": eq.density,
         "equilibrium_residuals": eq.residuals,
     }
-    return Scene(config, initial, options, DESCRIPTION, info=info)
+    return Scene(initial, info=info)

@@ -13,9 +13,10 @@ Vacuum states (density 0) cannot be represented by particles and are rejected.
 import numpy as np
 
 from ..analysis.riemann import ExactRiemannSolution, RiemannState
+from ..initial_conditions import Domain, InitialConditions, Scene
 from ..schema import ConfigError, REQUIRED, Table, at_least, increasing, option, positive
 from ..smoothing import get_smoothing_kernel
-from ..space import Domain
+from ..smoothing.config import smoothing_lengths
 
 NAME = "riemann_1d"
 DESCRIPTION = "1D Riemann problem (Sod and Toro's tests): left/right states, frozen buffers at the ends"
@@ -36,9 +37,7 @@ class SceneConfig(Table):
     domain: tuple[float, float] = option((0.0, 1.0), "[x_min, x_max] of the live particles", unit="length", check=increasing)
 
 
-def build(config):
-    from ..scene import Scene, smoothing_lengths, solver_options
-    from ..simulation import InitialConditions
+def build(config) -> Scene:
 
     s = config.scene
     x_min, x_max = s.domain
@@ -68,7 +67,7 @@ def build(config):
     pressure = np.where(is_left, s.left.pressure, s.right.pressure)
     velocity = np.where(is_left, s.left.velocity, s.right.velocity)
     masses = np.full(len(x), mass)
-    h = smoothing_lengths(config, masses, density, 1)
+    h = smoothing_lengths(config.smoothing, masses, density, 1)
     frozen = (x < live_lower) | (x > live_upper)
     # The grid box covers the buffers plus room for them to drift during the run.
     drift = config.time.t_end * max(abs(s.left.velocity), abs(s.right.velocity))
@@ -89,5 +88,5 @@ def build(config):
         gamma,
         s.x0,
     )
-    return Scene(config, initial, solver_options(config), DESCRIPTION, exact_solution=exact,
+    return Scene(initial, exact_solution=exact,
                  info={"domain": (x_min, x_max), "live_domain": (live_lower, live_upper)})

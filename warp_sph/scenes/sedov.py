@@ -8,9 +8,10 @@ Particles start on a cubic lattice of `resolution` per unit length.
 
 import numpy as np
 
+from ..initial_conditions import Domain, InitialConditions, Scene
 from ..schema import Table, option, positive
 from ..smoothing import get_smoothing_kernel
-from ..space import Domain
+from ..smoothing.config import smoothing_lengths
 
 NAME = "sedov"
 DESCRIPTION = "Sedov-Taylor blast wave in a periodic 2D/3D box"
@@ -25,9 +26,7 @@ class SceneConfig(Table):
     energy: float = option(1.0, "blast energy E", unit="energy", check=positive)
 
 
-def build(config):
-    from ..scene import Scene, smoothing_lengths, solver_options
-    from ..simulation import InitialConditions
+def build(config) -> Scene:
 
     s = config.scene
     d = s.dimension
@@ -38,7 +37,7 @@ def build(config):
     count = len(positions)
     masses = np.full(count, s.density * spacing**d)
     density = np.full(count, s.density)
-    h = smoothing_lengths(config, masses, density, d)
+    h = smoothing_lengths(config.smoothing, masses, density, d)
     gamma = config.eos.gamma
     kernel = get_smoothing_kernel(config.smoothing.kernel)
     centre = np.full(d, 0.5 * s.box_size)
@@ -55,4 +54,4 @@ def build(config):
         smoothing_lengths=h,
         domain=Domain((0.0,) * d, (s.box_size,) * d, (True,) * d),
     )
-    return Scene(config, initial, solver_options(config), DESCRIPTION, info={"centre": centre.tolist()})
+    return Scene(initial, info={"centre": centre.tolist()})

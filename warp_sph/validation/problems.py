@@ -239,7 +239,7 @@ def validate_riemann(problem: str = "sod", resolutions=None, device=None, quick:
         if record["finite"]:
             x = sim.get("position")[:, 0]
             rho, u, p = sim.get("density"), sim.get("velocity")[:, 0], sim.get("pressure")
-            live = ~sim.get("frozen").astype(bool) if sim.layout.frozen else np.ones(len(x), bool)
+            live = ~sim.get("frozen").astype(bool) if sim.layout.has("frozen") else np.ones(len(x), bool)
             window = live & (x >= RIEMANN_WINDOW[0]) & (x <= RIEMANN_WINDOW[1])
             rho_e, u_e, p_e = sim.scene.exact_solution.sample(x, sim.time)
             record.update(
@@ -295,7 +295,7 @@ def validate_sedov(dimension: int = 3, resolutions=None, device=None, quick: boo
         t_stop = _t_end(config, overrides)
         sim, record = _run(config, overrides, device, [t_stop])
         s = sim.scene.config.scene
-        gamma = sim.options.gamma
+        gamma = sim.gamma
         exact = SedovSolution(dimension, gamma, energy=s.energy, density=s.density)
         big_r = exact.shock_radius(t_stop)
         compression = (gamma + 1.0) / (gamma - 1.0)
@@ -370,7 +370,7 @@ def validate_noh(resolutions=None, device=None, quick: bool = False, configs_dir
         sim, record = _run(config, overrides, device, [t_stop_default])
         s = sim.scene.config.scene
         d = s.dimension
-        gamma = sim.options.gamma
+        gamma = sim.gamma
         big_r = noh_shock_speed(gamma) * t_stop_default
         rho_post = float(noh_solution(np.array([big_r * (1 - 1e-9)]), t_stop_default, d, gamma)[0][0])
         rho_pre = float(noh_solution(np.array([big_r * (1 + 1e-9)]), t_stop_default, d, gamma)[0][0])

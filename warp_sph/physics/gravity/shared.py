@@ -17,13 +17,15 @@ Time step: dt <= C sqrt(eps / |a_i|), reduced on the device into the integrator'
 """
 
 import functools
-import math
 from dataclasses import dataclass
 
 import numpy as np
 import warp as wp
+from pydantic import model_validator
 
 from ...precision import scalar_type, vector_type
+from ...schema import ConfigError, Table, in_range, invalid, option, positive
+from ..terms import Field, Term
 
 EXTERNAL_FIELDS = ("none", "uniform", "point_mass")
 SOFTENING_KINDS = ("plummer", "kernel")
@@ -34,75 +36,103 @@ force error 0.35-0.9 %, 99th percentile 1.2-3.3 %; 0.3 costs 2-2.5x for ~7x less
 for ~3.5x more. 0.5 keeps the error below the few per cent of SPH's own force errors at modest cost."""
 
 
-@dataclass(frozen=True)
-class GravityOptions:
-    external: str = "none"
-    """none, uniform (field g) or point_mass (mass point_mass at point_position)."""
-    g: tuple = ()
-    point_mass: float = 1.0
-    point_position: tuple = ()
-    self_gravity: bool = False
-    G: float = 1.0
-    softening: float = 0.01
-    """Length eps of the Plummer softening, or h of the kernel softening; also sets the time step."""
-    softening_kind: str = "plummer"
-    dt_factor: float = 0.3
-    """C in dt <= C sqrt(eps / |a_i|)."""
-    method: str = "direct"
-    """Self-gravity solver: direct (exact O(N^2) sum) or tree (Barnes-Hut, O(N log N); tree.py)."""
-    opening_angle: float = DEFAULT_OPENING_ANGLE
-    """tree: theta of the opening criterion |x - c| > b_max / theta (smaller: more accurate, slower)."""
+class GravityConfig(Table):
+    """[physics.gravity]: external field and/or self-gravity; the table's presence enables it."""
 
-    def validate(self, dimension: int, periodic) -> None:
-        prefix = "physics.gravity"
-        if self.external not in EXTERNAL_FIELDS:
-            raise ValueError(f"{prefix}.external = {self.external!r}: must be one of {', '.join(EXTERNAL_FIELDS)}")
-        if self.softening_kind not in SOFTENING_KINDS:
-            raise ValueError(f"{prefix}.softening_kind = {self.softening_kind!r}: must be one of "
-                             f"{', '.join(SOFTENING_KINDS)}")
-        if not (self.softening > 0.0 and math.isfinite(self.softening)):
-            raise ValueError(f"{prefix}.softening = {self.softening}: must be > 0")
-        if not self.dt_factor > 0.0:
-            raise ValueError(f"{prefix}.dt_factor = {self.dt_factor}: must be > 0")
-        if self.external == "uniform" and len(self.g) != dimension:
-            raise ValueError(f"{prefix}.g = {list(self.g)}: expected {dimension} components (one per axis)")
-        if self.external == "point_mass":
-            if len(self.point_position) != dimension:
-                raise ValueError(f"{prefix}.point_position = {list(self.point_position)}: expected {dimension} "
-                                 "components (one per axis)")
-            if not self.point_mass > 0.0:
-                raise ValueError(f"{prefix}.point_mass = {self.point_mass}: must be > 0")
-        if self.self_gravity and any(periodic):
-            axes = ", ".join(str(a) for a, p in enumerate(periodic) if p)
-            raise ValueError(f"{prefix}.self_gravity = true needs open (isolated) boundaries, but axis {axes} "
-                             "is periodic: periodic self-gravity (Ewald / TreePM) is not implemented")
-        if self.method not in GRAVITY_METHODS:
-            raise ValueError(f"{prefix}.method = {self.method!r}: must be one of {', '.join(GRAVITY_METHODS)}")
-        theta = self.opening_angle
-        if isinstance(theta, bool) or not isinstance(theta, (int, float)) or not 0.0 < theta <= 1.0:
-            raise ValueError(f"{prefix}.opening_angle = {theta!r}: must be in (0, 1] (beyond 1 a node may be "
-                             "accepted by a particle inside its mass distribution: the multipole series diverges)")
-        if self.method == "tree":
-            if not self.self_gravity:
-                raise ValueError(f"{prefix}.method = 'tree' chooses the self-gravity solver, but self_gravity = "
-                                 "false: set self_gravity = true or remove method")
-            if dimension not in (2, 3):
-                raise ValueError(f"{prefix}.method = 'tree' needs dimension 2 or 3 (got {dimension}): use "
-                                 "method = 'direct'")
+    external: str = option("none", "external field: none, uniform (g) or point_mass (point_mass at point_position)",
+                           choices=EXTERNAL_FIELDS)
+    g: tuple[float, ...] = option((), "uniform: the field vector, one component per axis", unit="length/time^2")
+    point_mass: float = option(1.0, "point_mass: its mass M", unit="mass", check=positive)
+    point_position: tuple[float, ...] = option((), "point_mass: its position, one component per axis", unit="length")
+    self_gravity: bool = option(False, "self-gravity of the particles (solver: `method`); open boundaries only")
+    G: float = option(1.0, "gravitational constant", check=positive)
+    softening: float = option(0.01, "softening length eps (Plummer) or h (kernel); also in dt <= C sqrt(eps / |a|)",
+                              unit="length", check=positive)
+    softening_kind: str = option("plummer", "plummer: -Gm / sqrt(r^2 + eps^2); kernel: cubic spline softened "
+                                 "potential (Price & Monaghan 2007), Newtonian beyond 2 eps", choices=SOFTENING_KINDS)
+    dt_factor: float = option(0.3, "C in dt <= C sqrt(eps / |a_i|)", check=positive)
+    method: str = option("direct", "self-gravity solver: direct (exact sum, O(N^2)) or tree (Barnes-Hut octree rebuilt "
+                         "on the device each evaluation, O(N log N), monopole + quadrupole; 2D and 3D)",
+                         choices=GRAVITY_METHODS)
+    opening_angle: float = option(
+        DEFAULT_OPENING_ANGLE,
+        "tree: theta; a node is used whole when |x - c| > b_max / theta (b_max: centre of mass to farthest corner of "
+        "its box). Measured on Plummer spheres of 8e3-3.2e4 particles: RMS force error 0.3-0.7 % at 0.5, 0.05-0.08 % "
+        "at 0.3 (2-2.5 times the cost)",
+        check=in_range(0.0, 1.0, lo_open=True),
+    )
+
+    @model_validator(mode="after")
+    def _enables_something(self):
+        if self.method == "tree" and not self.self_gravity:
+            raise invalid("method", self.method, "'tree' chooses the self-gravity solver, but self_gravity = false: "
+                          "set self_gravity = true or remove method")
         if self.external == "none" and not self.self_gravity:
-            raise ValueError(f"{prefix}: the table enables nothing: set external = 'uniform' | 'point_mass' "
-                             "or self_gravity = true (or remove the table)")
+            raise invalid(None, {"external": "none", "self_gravity": False},
+                          "the table enables nothing: set external = 'uniform' | 'point_mass' or self_gravity = true "
+                          "(or remove the table)")
+        return self
 
 
-def compiled_gravity_terms(options: GravityOptions | None) -> list[str]:
-    if options is None:
-        return []
-    terms = []
-    if options.external != "none":
-        terms.append(f"gravity_external:{options.external}")
-    if options.self_gravity:
-        terms.append(f"self_gravity_{options.method}:{options.softening_kind}")
-    return terms + ["gravity_time_step"]
+@dataclass(frozen=True)
+class GravitySpec:
+    """The compile-time choices of gravity (part of PhysicsSpec)."""
+
+    external: str = "none"
+    self_gravity: bool = False
+    softening_kind: str = "plummer"
+    method: str = "direct"
+    """Self-gravity solver; "direct" whenever self_gravity is off."""
+
+
+def gravity_key(table: GravityConfig | None) -> GravitySpec | None:
+    if table is None:
+        return None
+    return GravitySpec(table.external, table.self_gravity, table.softening_kind,
+                       table.method if table.self_gravity else "direct")
+
+
+def check_gravity(table: GravityConfig, initial) -> None:
+    """The constraints that need the particles: one component per axis, open boundaries, the tree's dimension."""
+    dimension = initial.domain.dimension
+    periodic = initial.domain.periodic
+    if table.external == "uniform" and len(table.g) != dimension:
+        raise ConfigError("physics.gravity.g", list(table.g), f"expected {dimension} components (one per axis)")
+    if table.external == "point_mass" and len(table.point_position) != dimension:
+        raise ConfigError("physics.gravity.point_position", list(table.point_position),
+                          f"expected {dimension} components (one per axis)")
+    if table.self_gravity and any(periodic):
+        axes = ", ".join(str(a) for a, p in enumerate(periodic) if p)
+        raise ConfigError("physics.gravity.self_gravity", True, f"needs open (isolated) boundaries, but axis {axes} "
+                          "is periodic: periodic self-gravity (Ewald / TreePM) is not implemented")
+    if table.self_gravity and table.method == "tree" and dimension not in (2, 3):
+        raise ConfigError("physics.gravity.method", "tree", f"needs dimension 2 or 3 (got {dimension}): use "
+                          "method = 'direct'")
+
+
+def _labels(key: GravitySpec) -> list[str]:
+    labels = []
+    if key.external != "none":
+        labels.append(f"gravity_external:{key.external}")
+    if key.self_gravity:
+        labels.append(f"self_gravity_{key.method}:{key.softening_kind}")
+    return labels + ["gravity_time_step"]
+
+
+TERM = Term(
+    name="gravity",
+    table="physics.gravity",
+    key=gravity_key,
+    fields=(
+        # Recomputed at every evaluation, so not in checkpoints.
+        Field("gravity_potential", "scalar", "gravity: potential phi_i, self + external [energy/mass]", saved=False),
+        Field("gravity_energy", "scalar", "gravity: potential energy per unit mass phi_self,i / 2 + phi_ext,i "
+              "[energy/mass]", saved=False),
+    ),
+    labels=_labels,
+    check=check_gravity,
+)
+"""Gravity runs its own sweeps after the force sweep (GravitySolver), with its own parameter struct."""
 
 
 @functools.cache
@@ -214,13 +244,6 @@ def gravity_time_step_kernel(precision: str, dimension: int):
             wp.atomic_min(candidate, 0, factor * wp.sqrt(softening / wp.sqrt(a2)))
 
     return reduce_gravity_time_step
-
-
-def allocate_gravity_arrays(state, enabled: bool) -> None:
-    """Attach `gravity_potential` and `gravity_energy` to a ParticleState (None without gravity)."""
-    scalar = scalar_type(state.layout.precision)
-    for name in ("gravity_potential", "gravity_energy"):
-        setattr(state, name, wp.zeros(state.particle_count, dtype=scalar, device=state.device) if enabled else None)
 
 
 def plummer_softened_potential(r: np.ndarray, mass: float, softening: float, G: float = 1.0) -> np.ndarray:

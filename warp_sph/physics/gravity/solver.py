@@ -1,14 +1,15 @@
 """The gravity dispatcher: the one module that knows both solvers (direct.py and tree.py).
 
-The PhysicsSpec keys the generated kernels (external field kind, self-gravity on/off, softening kind,
-method); method = "tree" compiles nothing of the direct sum and method = "direct" nothing of the tree.
+The PhysicsSpec's gravity key picks the generated kernels (external field kind, self-gravity on/off,
+softening kind, method); method = "tree" compiles nothing of the direct sum and method = "direct"
+nothing of the tree.
 """
 
 import warp as wp
 
 from ...precision import scalar_type, vector_type
 from .direct import gravity_kernel
-from .shared import GravityOptions, gravity_parameters_type, gravity_time_step_kernel
+from .shared import GravityConfig, GravitySpec, gravity_parameters_type, gravity_time_step_kernel
 from .tree import TreeGravity
 
 
@@ -19,31 +20,28 @@ class GravitySolver:
     the direct kernel is then never generated, and with method = "direct" nothing of the tree is.
     """
 
-    def __init__(self, options: GravityOptions, dimension: int, precision: str, periodic, device,
-                 particle_count: int | None = None):
-        options.validate(dimension, periodic)
-        self.options = options
+    def __init__(self, table: GravityConfig, key: GravitySpec, dimension: int, precision: str, device,
+                 particle_count: int):
+        self.table = table
+        self.key = key
         self.device = device
         self.dimension = dimension
         scalar = scalar_type(precision)
         vec = vector_type(dimension, precision)
         params = gravity_parameters_type(dimension, precision)()
-        params.G = scalar(options.G)
-        params.softening = scalar(options.softening)
-        params.g = vec(*options.g) if options.external == "uniform" else vec()
-        params.point_mass = scalar(options.point_mass)
-        params.point_position = vec(*options.point_position) if options.external == "point_mass" else vec()
+        params.G = scalar(table.G)
+        params.softening = scalar(table.softening)
+        params.g = vec(*table.g) if key.external == "uniform" else vec()
+        params.point_mass = scalar(table.point_mass)
+        params.point_position = vec(*table.point_position) if key.external == "point_mass" else vec()
         self.params = params
         self.tree = None
         self._kernel = None
-        if options.self_gravity and options.method == "tree":
-            if particle_count is None:
-                raise ValueError("GravitySolver: method = 'tree' needs the particle count (its arrays' capacity)")
-            self.tree = TreeGravity(dimension, precision, particle_count, device, options.softening_kind,
-                                    options.external, options.opening_angle, options.softening)
+        if key.self_gravity and key.method == "tree":
+            self.tree = TreeGravity(dimension, precision, particle_count, device, key.softening_kind, key.external,
+                                    table.opening_angle, table.softening)
         else:
-            self._kernel = gravity_kernel(dimension, precision, options.external, bool(options.self_gravity),
-                                          options.softening_kind)
+            self._kernel = gravity_kernel(dimension, precision, key.external, key.self_gravity, key.softening_kind)
         self._time_step = gravity_time_step_kernel(precision, dimension)
 
     def apply(self, state) -> None:
@@ -57,5 +55,5 @@ class GravitySolver:
 
     def reduce_time_step(self, state, candidate) -> None:
         wp.launch(self._time_step, dim=state.particle_count,
-                  inputs=[state.acceleration, float(self.options.softening), float(self.options.dt_factor)],
+                  inputs=[state.acceleration, float(self.table.softening), float(self.table.dt_factor)],
                   outputs=[candidate], device=self.device)

@@ -1,0 +1,140 @@
+"""The engine of a run: particle state, neighbour grid and sweeps (HydroSolver) and integrator on one device.
+
+    Engine(initial_conditions, config)   # config: the validated tables (warp_sph.config)
+
+It translates the config once (physics/spec.py: compile key, state layout, parameters), allocates
+and fills the state, sorts the particles and evaluates density, pressure and forces of the initial
+state. A Simulation is an Engine with a host clock and a run loop; scenes that need the SPH density
+of their particles (the stratified ones) evaluate an Engine directly. This module owns the `[run]`
+table (device and execution).
+"""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+import warp as wp
+
+from .initial_conditions import InitialConditions
+from .integrators import Integrator
+from .physics.solver import HydroSolver
+from .physics.spec import TERMS, plan_run
+from .physics.terms import table_of
+from .precision import PRECISIONS
+from .schema import Check, Table, at_least, option
+from .state import ParticleState
+
+# No gradients are taken: skipping adjoint code halves compile time. Compile logs stay quiet.
+wp.config.enable_backward = False
+wp.config.quiet = True
+if hasattr(wp, "LOG_WARNING"):
+    wp.config.log_level = wp.LOG_WARNING
+
+GRAPH_MODES = ("auto", "on", "off")
+DEVICE_NAME = Check("auto, cpu, cuda or cuda:N",
+                    lambda name: name in ("auto", "cpu", "cuda") or re.fullmatch(r"cuda:\d+", name) is not None)
+
+
+class RunConfig(Table):
+    """[run]: device and execution."""
+
+    device: str = option("auto", "auto (CUDA if present, else CPU), cpu, cuda, cuda:N", check=DEVICE_NAME)
+    precision: str = option("float32", "floating-point precision of all state", choices=PRECISIONS)
+    sort_interval: int = option(25, "reorder particles by grid cell every N steps (0: never)", check=at_least(0))
+    check_interval: int = option(16, "steps between host checks (clock read and NaN guard)", check=at_least(1))
+    graph: str = option("auto", "replay each step as a captured Warp graph (less launch overhead): auto = on for CUDA",
+                        choices=GRAPH_MODES)
+    grid_cells_per_radius: int = option(1, "neighbour-grid cells per interaction radius: finer cells test fewer "
+                                        "candidate pairs but visit more cells", choices=(1, 2, 3))
+
+
+def resolve_device(device: str | None):
+    """"auto"/None -> the first CUDA device if there is one, else the CPU."""
+    if device in (None, "auto"):
+        return wp.get_device("cuda:0") if wp.is_cuda_available() else wp.get_device("cpu")
+    try:
+        return wp.get_device(device)
+    except Exception as exc:  # Warp raises different types across versions
+        available = ", ".join(str(d) for d in wp.get_devices())
+        raise ValueError(f"device = {device!r} is not available: choose one of auto, {available}") from exc
+
+
+class Engine:
+    """The particles of one run on one Warp device, evaluated at their initial state."""
+
+    def __init__(self, initial: InitialConditions, config, device=None):
+        """config: validated tables (warp_sph.config.Tables or Config); device: None takes run.device."""
+        self.config = config
+        self.initial = initial
+        self.device = resolve_device(config.run.device if device is None else device)
+        self.dimension = initial.domain.dimension
+        self.domain = initial.domain
+        plan = plan_run(config, initial)
+        self.plan = plan
+        self.spec, self.layout = plan.spec, plan.layout
+        n = initial.particle_count
+        run = config.run
+        with wp.ScopedDevice(self.device):
+            self.state = ParticleState(self.layout, n, self.device)
+            self.state.set_field("position", initial.domain.wrap_numpy(initial.positions))
+            self.state.set_field("velocity", initial.velocities)
+            self.state.set_field("mass", initial.masses)
+            self.state.set_field("entropy", initial.entropies)
+            self.state.set_field("smoothing_length", initial.smoothing_lengths)
+            self.state.set_field("particle_id", np.arange(n, dtype=np.int32))
+            if self.layout.has("frozen"):
+                self.state.set_field("frozen", initial.frozen.astype(np.int32))
+            for term in TERMS:
+                for field in term.fields:
+                    if field.initial is not None and self.layout.has(field.name):
+                        self.state.set_field(field.name, np.full(n, field.initial(table_of(config, term.table))))
+            self.solver = HydroSolver(plan, initial.domain, float(initial.smoothing_lengths.max()), n, self.device,
+                                      run.grid_cells_per_radius)
+            use_graph = run.graph == "on" or (run.graph == "auto" and self.device.is_cuda)
+            self.integrator = Integrator(plan.scheme, self.solver, self.state, config.time, run.sort_interval,
+                                         use_graph=use_graph)
+            self.integrator.set_clock(0.0, 0.0)
+            self.integrator.initialize()
+            # Adaptive h: the initial guess may need a wider grid; settle it before the first step.
+            for _ in range(8):
+                if not self.solver.adapt_grid(self.state):
+                    break
+                self.solver.evaluate(self.state)
+            if initial.internal_energies is not None:
+                # The density depends on positions and masses only (h too): set A from u, then
+                # recompute pressures and forces with it.
+                gamma = config.eos.gamma
+                rho = self.state.get_field("density").astype(np.float64)
+                u = initial.internal_energies[self.state.get_field("particle_id")]
+                self.state.set_field("entropy", (gamma - 1.0) * u / rho ** (gamma - 1.0))
+                self.solver.evaluate(self.state)
+
+    @property
+    def gamma(self) -> float:
+        return self.config.eos.gamma
+
+    def refresh(self):
+        """Recompute density, pressure and forces for the current positions if a step left them stale."""
+        with wp.ScopedDevice(self.device):
+            self.integrator.refresh_derived_fields()
+
+    def get(self, name: str, order: str = "id") -> np.ndarray:
+        """A field as numpy; order="id" sorts by particle_id (stable across reordering), "memory" as stored."""
+        if name in ("density", "pressure", "sound_speed", "acceleration", "signal_velocity", "gravity_potential"):
+            self.refresh()
+        if name == "internal_energy":
+            gamma = self.gamma
+            values = self.get("entropy", order="memory") * self.get("density", order="memory") ** (
+                gamma - 1.0
+            ) / (gamma - 1.0)
+        else:
+            values = self.state.get_field(name)
+        if order == "id":
+            ids = self.state.get_field("particle_id")
+            out = np.empty_like(values)
+            out[ids] = values
+            return out
+        if order != "memory":
+            raise ValueError(f"order = {order!r}: must be 'id' or 'memory'")
+        return values

@@ -1,0 +1,67 @@
+"""Adaptive smoothing length with grad-h terms (Springel & Hernquist 2002; Price 2012, JCP 231, 759).
+
+h_i solves
+    rho_i(h_i) = m_i (eta / h_i)^d
+by Newton-Raphson inside a bisection bracket, starting from the previous h, to a relative
+tolerance (density.py runs the iteration in the density sweep); then
+    Omega_i = 1 + h_i / (d rho_i) sum_j m_j dW(r_ij, h_i)/dh
+enters the forces as P_i / (Omega_i rho_i^2). h is capped at the neighbour grid's reach
+(`params.core.h_max`); the solver enlarges the grid between batches when particles approach the cap.
+
+Enabled by `smoothing.h_mode = "adaptive"`; the `[smoothing]` table (warp_sph.smoothing.config)
+gives eta, the tolerance and the iteration count.
+"""
+
+import functools
+
+import warp as wp
+
+from ..precision import scalar_type
+from .terms import Field, Term
+
+UNCONVERGED, AT_CAP = 0, 1
+"""Indices of the smoothing-length solver's status counters (int32, read between batches)."""
+
+
+def parameters_type(dimension: int, precision: str):
+    """The wp.struct of the runtime parameters (the same for every dimension)."""
+    return _parameters_type(precision)
+
+
+@functools.cache
+def _parameters_type(precision: str):
+    scalar = scalar_type(precision)
+
+    @wp.struct
+    class AdaptiveSmoothingParameters:
+        eta: scalar
+        tolerance: scalar
+        iterations: int
+
+    return AdaptiveSmoothingParameters
+
+
+TERM = Term(
+    name="adaptive_h",
+    table="smoothing",
+    key=lambda table: table.h_mode == "adaptive",
+    fields=(Field("omega", "scalar", "adaptive h: grad-h correction Omega = 1 + h / (d rho) sum_j m_j dW/dh [1]"),),
+    parameters_type=parameters_type,
+    parameters=lambda table: {"eta": table.eta, "tolerance": table.tolerance, "iterations": table.max_iterations},
+    labels=lambda key: ["adaptive_smoothing_length", "grad_h_terms"],
+)
+
+
+@functools.cache
+def eta_power_function(dimension: int, precision: str):
+    """wp.func eta_power(eta / h) = (eta / h)^d, by repeated multiplication."""
+    scalar = scalar_type(precision)
+
+    @wp.func
+    def eta_power(eta_over_h: scalar):
+        p = eta_over_h
+        for _ in range(wp.static(dimension - 1)):
+            p = p * eta_over_h
+        return p
+
+    return eta_power
