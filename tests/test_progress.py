@@ -15,6 +15,7 @@ import pytest
 from warp_sph.cli import main
 from warp_sph.config import load_config
 from warp_sph.progress import RunProgress, choose_mode, format_summary
+from warp_sph.schedules import Callback, IterationInterval, TimeInterval
 from warp_sph.runner import run_config
 from warp_sph.simulation import Simulation
 
@@ -97,20 +98,22 @@ def test_bar_on_a_terminal(tmp_path):
     assert "snapshot " not in text, "a terminal gets the bar instead of snapshot lines"
 
 
-def test_bar_updates_between_batches_only():
-    """on_batch runs once per batch that is not followed by a snapshot, after the clock read."""
+def test_callbacks_run_at_host_checks_and_snapshots_land_on_their_times():
+    """Progress (IterationInterval(1)) runs at every host check, after the clock read; snapshots
+    (an aligned TimeInterval) land exactly on their times, plus the start and the end."""
     sim = Simulation.from_config(KH, overrides=KH_OVERRIDES)
     seen, snapshots = [], []
-    snapshot_steps = []
-    sim.run(0.1, 0.025, on_snapshot=lambda s: (snapshots.append(s.time), snapshot_steps.append(s.step_count)),
-            on_batch=lambda s: seen.append((s.time, s.step_count)))
+    callbacks = [Callback(lambda s: snapshots.append(s.time), TimeInterval(0.025), at_start=True, at_end=True),
+                 Callback(lambda s: seen.append((s.time, s.step_count)), IterationInterval(1))]
+    assert sim.run(0.1, callbacks)
+    assert snapshots == [k * 0.025 for k in range(4)] + [0.1]
     batch = sim.config.run.check_interval
-    # Every batch ends either in an on_batch call or in a snapshot.
-    steps = sorted(set([n for _, n in seen] + snapshot_steps))
+    steps = [0] + [n for _, n in seen]
+    assert steps[-1] == sim.step_count
     assert all(0 < b - a <= batch for a, b in zip(steps, steps[1:]))
-    assert not set(t for t, _ in seen) & set(snapshots)
+    # Every stop time was a host check; batches between them are whole except the one cut short.
+    assert set(snapshots[1:]) <= {t for t, _ in seen}
     assert len(seen) <= math.ceil(sim.step_count / batch) + len(snapshots)
-    assert len(seen) >= sim.step_count // batch - len(snapshots)
 
 
 def test_progress_modes():

@@ -23,7 +23,7 @@ import numpy as np
 import pytest
 import pyvista as pv
 
-from warp_sph.checkpoint import CheckpointWriter, list_checkpoints, load_checkpoint, save_checkpoint
+from warp_sph.checkpoint import list_checkpoints, load_checkpoint, save_checkpoint
 from warp_sph.cli import EXIT_BAD_CONFIG, main
 from warp_sph.io.vtk import TMP_MARKER, read_snapshot
 from warp_sph.simulation import Simulation
@@ -223,21 +223,6 @@ def test_wall_clock_checkpoints_between_snapshots(kh_reference, tmp_path):
     assert f"resumed from {mid.name} at t = {at.time:.6g}" in stdout
     assert_same_output(run, kh_reference)
     assert_readable(run)
-
-
-def test_checkpoint_schedule():
-    now = [0.0]
-    writer = CheckpointWriter("unused", interval=None, wall_seconds=None, start_time=0.0, clock=lambda: now[0])
-    assert writer.due(0.1, at_snapshot=True) and not writer.due(0.1, at_snapshot=False)
-    writer = CheckpointWriter("unused", interval=0.3, wall_seconds=None, start_time=0.0, clock=lambda: now[0])
-    assert not writer.due(0.2, at_snapshot=True) and writer.due(0.3, at_snapshot=False)
-    writer.last_time = 0.35
-    assert not writer.due(0.5, at_snapshot=True) and writer.due(0.6, at_snapshot=True)
-    writer = CheckpointWriter("unused", interval=0, wall_seconds=5.0, start_time=0.0, clock=lambda: now[0])
-    assert writer.enabled and not writer.due(1.0, at_snapshot=True)
-    now[0] = 5.0
-    assert writer.due(0.01, at_snapshot=False)
-    assert not CheckpointWriter("unused", interval=0, wall_seconds=None, start_time=0.0).enabled
 
 
 def test_resume_extends_a_finished_run(kh_reference, tmp_path):

@@ -17,11 +17,12 @@ checkpoints. Members:
                              output index, output interval, initial totals, momentum scale, the
                              resolved config as TOML text, versions, wall time)
 
-When: between batches only (the host already holds the clock there; checkpoints never add stop
-times, so they never change the trajectory): after a snapshot by default (`output.checkpoint_interval`
-unset), or at the first batch boundary or snapshot at or past each multiple of
-`output.checkpoint_interval`, and/or when `output.checkpoint_wall_seconds` passed since the last one;
-and at the end of a run. Never at step 0 (nothing to save).
+When (the runner's schedule, OutputConfig.checkpoint_schedule in warp_sph.schedules): at host checks
+only (the host already holds the clock there; checkpoints never add stop times, so they never change
+the trajectory): after a snapshot by default (`output.checkpoint_interval` unset), or at the first
+host check at or past each multiple of `output.checkpoint_interval`, and/or when
+`output.checkpoint_wall_seconds` passed since the last one; and at the end of a run. Never at step 0
+(nothing to save).
 
 Resume (``warp-sph run CONFIG --resume RUN_DIR``): the newest checkpoint that loads (an unreadable
 one is skipped with a warning) is restored into a Simulation built from CONFIG. CONFIG, after
@@ -41,11 +42,9 @@ import csv
 import datetime as _dt
 import io
 import json
-import math
 import os
 import re
 import sys
-import time as wallclock
 import tomllib
 import zipfile
 from dataclasses import dataclass
@@ -159,44 +158,19 @@ def latest_checkpoint(run_dir: str | os.PathLike, warn=None) -> Checkpoint | Non
 
 
 class CheckpointWriter:
-    """Decides when to checkpoint and writes, numbers and rotates the files of one run directory.
+    """Writes, numbers and rotates the checkpoints of one run directory (when: the runner's schedule,
+    warp_sph.schedules and OutputConfig.checkpoint_schedule)."""
 
-    interval: simulated time between checkpoints; None: after every snapshot; 0: none by time.
-    wall_seconds: also when this much wall-clock time passed since the last one (None: never).
-    """
-
-    def __init__(self, run_dir: str | os.PathLike, interval: float | None, wall_seconds: float | None,
-                 start_time: float, next_index: int = 0, keep: int = KEEP, clock=wallclock.perf_counter):
+    def __init__(self, run_dir: str | os.PathLike, next_index: int = 0, keep: int = KEEP):
         self.run_dir = Path(run_dir)
-        self.interval = interval
-        self.wall_seconds = wall_seconds
         self.keep = keep
         self.next_index = next_index
-        self.last_time = start_time
-        self._clock = clock
-        self.last_wall = clock()
         self.written: list[Path] = []
-
-    @property
-    def enabled(self) -> bool:
-        return self.interval != 0 or self.wall_seconds is not None
-
-    def due(self, time: float, at_snapshot: bool) -> bool:
-        if self.wall_seconds is not None and self._clock() - self.last_wall >= self.wall_seconds:
-            return True
-        if self.interval is None:
-            return at_snapshot
-        if self.interval == 0:
-            return False
-        next_due = (math.floor(self.last_time / self.interval + 1e-9) + 1) * self.interval
-        return time >= next_due * (1.0 - 1e-12)
 
     def save(self, sim, run: dict) -> Path:
         index = self.next_index
         path = save_checkpoint(checkpoint_path(self.run_dir, index), sim, {**run, "index": index})
         self.next_index = index + 1
-        self.last_time = sim.time
-        self.last_wall = self._clock()
         self.written.append(path)
         # Only after the new one is in place: there is always a whole checkpoint on disk.
         for _, old in list_checkpoints(self.run_dir)[: -self.keep]:

@@ -113,7 +113,7 @@ class Config(Tables):
 
     @property
     def output_interval(self) -> float:
-        return self.output.interval if self.output.interval is not None else self.time.t_end / 10.0
+        return self.output.snapshot_interval(self.time.t_end)
 
     def to_dict(self) -> dict:
         """The resolved config (every default filled in), ready for TOML."""

@@ -16,6 +16,7 @@ import warp as wp
 
 from .config import Config
 from .scenes import build_scene
+from .schedules import Callback, IterationInterval
 from .schema import ConfigError
 from .simulation import NonFiniteStateError, Simulation
 
@@ -169,11 +170,7 @@ def run_config(
         }
         run_dir.write_metadata(metadata)
 
-    writer = None
-    if run_dir is not None:
-        writer = ckpt.CheckpointWriter(run_dir.path, config.output.checkpoint_interval,
-                                       config.output.checkpoint_wall_seconds, start_time=sim.time,
-                                       next_index=start_index)
+    writer = None if run_dir is None else ckpt.CheckpointWriter(run_dir.path, next_index=start_index)
     last_written = [sim.time if checkpoint is not None else None]
     start = wallclock.perf_counter()
     start_time, start_step = sim.time, sim.step_count
@@ -194,7 +191,7 @@ def run_config(
             "wall_seconds": wallclock.perf_counter() - start,
         })
 
-    def write_snapshot(s: Simulation, checkpoint_allowed: bool = True):
+    def write_snapshot(s: Simulation):
         nonlocal snapshots
         if last_written[0] is not None and s.time <= last_written[0]:
             return  # e.g. resumed with --max-steps already reached: this time is on disk
@@ -207,13 +204,15 @@ def run_config(
             label = "progress"
         snapshots += 1
         display.snapshot(s, label)
-        if writer is not None and checkpoint_allowed and s.step_count > 0 and writer.due(s.time, at_snapshot=True):
-            save_checkpoint(s)
 
-    def on_batch(s: Simulation):
-        display.batch(s)
-        if writer is not None and writer.due(s.time, at_snapshot=False):
-            save_checkpoint(s)
+    # Everything periodic, in the order it runs at a host check: a checkpoint counts the snapshot
+    # taken at the same time. The end of a run is always resumable (a longer t_end continues it).
+    callbacks = [Callback(write_snapshot, config.output.snapshot_schedule(config.time.t_end), "snapshot",
+                          at_start=True, at_end=True)]
+    checkpoint_schedule = config.output.checkpoint_schedule(config.time.t_end)
+    if writer is not None and checkpoint_schedule is not None:
+        callbacks.append(Callback(save_checkpoint, checkpoint_schedule, "checkpoint", at_end=True))
+    callbacks.append(Callback(display.batch, IterationInterval(1), "progress"))
 
     try:
         if sim.time >= config.time.t_end:
@@ -221,11 +220,7 @@ def run_config(
         elif max_steps is not None and sim.step_count >= max_steps:
             completed = False
         else:
-            completed = sim.run(config.time.t_end, config.output_interval, on_snapshot=write_snapshot,
-                                max_steps=max_steps, on_batch=on_batch)
-        # The end is always resumable (a longer t_end continues it), unless checkpoints are off.
-        if writer is not None and writer.enabled and sim.step_count > 0 and writer.last_time != sim.time:
-            save_checkpoint(sim)
+            completed = sim.run(config.time.t_end, callbacks, max_steps=max_steps)
     except NonFiniteStateError as err:
         display.close()
         # Everything already written stays as it is; the bad state itself is never written, but the
@@ -235,7 +230,7 @@ def run_config(
             note = {}
             if last is None or sim.time > last:
                 try:
-                    write_snapshot(sim, checkpoint_allowed=False)
+                    write_snapshot(sim)
                 except NonFiniteStateError as again:
                     # The last checked state fails at its own positions (RK2 midpoint passed): keep
                     # the snapshots as they are and say so.

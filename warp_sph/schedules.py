@@ -1,8 +1,172 @@
-"""Output settings: the `[output]` table (snapshots and restart checkpoints)."""
+"""Schedules for everything periodic in a run, and the `[output]` table that sets them.
+
+In the manner of Oceananigans' `Callback(func, schedule)` (Utils/schedules.jl): a run holds one
+list of callbacks (snapshots, checkpoints, progress; warp_sph.runner builds it) and, at every host
+check, runs each callback whose schedule is due, in list order. Host checks happen where the host
+reads the device clock anyway: after every batch of `run.check_interval` steps, and at every stop
+time (a batch is cut short to land on one), so a schedule costs no extra synchronisation.
+
+    TimeInterval(dt)            at the first host check at or past each multiple of dt of simulated
+                                time; aligned=True also makes those times stop times, so that a step
+                                lands exactly on them (snapshots), aligned=False never shortens a step
+                                (checkpoints by simulated time)
+    IterationInterval(n)        at the first host check at least n steps after it last ran
+                                (n = 1: every host check)
+    WallTimeInterval(seconds)   at the first host check `seconds` of wall-clock time after it last ran
+    AnyOf(a, b, ...)            when any of them is due (each restarts when the callback runs)
+
+The NaN guard is not a callback: it runs at every host check before the neighbour grid adapts (a
+NaN smoothing length must be reported as a non-finite state, not reach the grid), see
+Simulation.advance_to.
+"""
 
 from __future__ import annotations
 
+import math
+import time as wallclock
+from dataclasses import dataclass, field
+from typing import Callable
+
 from .schema import Table, at_least, option, positive
+
+TIME_TOLERANCE = 1e-12
+"""Relative: a time this close below a multiple of an interval counts as on it."""
+
+
+def next_multiple(time: float, interval: float) -> float:
+    """The first multiple of `interval` after `time` (a time within 1e-9 intervals of one counts as on it)."""
+    return (math.floor(time / interval + 1e-9) + 1) * interval
+
+
+class Schedule:
+    """When a callback runs. `start(sim)` anchors it at the start of a run, `due(sim)` is asked at each
+    host check, `actuated(sim)` is told when the callback ran, `next_stop(time)` is the next time a
+    step must land on (None: none)."""
+
+    def start(self, sim) -> None:
+        self.actuated(sim)
+
+    def due(self, sim) -> bool:
+        raise NotImplementedError
+
+    def actuated(self, sim) -> None:
+        pass
+
+    def next_stop(self, time: float) -> float | None:
+        return None
+
+
+class TimeInterval(Schedule):
+    def __init__(self, interval: float, aligned: bool = True):
+        if not interval > 0.0:
+            raise ValueError(f"TimeInterval: interval = {interval}: must be > 0")
+        self.interval = float(interval)
+        self.aligned = aligned
+        self.last_time = 0.0
+
+    def actuated(self, sim) -> None:
+        self.last_time = sim.time
+
+    def due(self, sim) -> bool:
+        return sim.time >= next_multiple(self.last_time, self.interval) * (1.0 - TIME_TOLERANCE)
+
+    def next_stop(self, time: float) -> float | None:
+        return next_multiple(time, self.interval) if self.aligned else None
+
+    def __repr__(self) -> str:
+        return f"TimeInterval({self.interval!r}, aligned={self.aligned})"
+
+
+class IterationInterval(Schedule):
+    def __init__(self, interval: int):
+        if interval < 1:
+            raise ValueError(f"IterationInterval: interval = {interval}: must be >= 1")
+        self.interval = int(interval)
+        self.last_step = 0
+
+    def actuated(self, sim) -> None:
+        self.last_step = sim.step_count
+
+    def due(self, sim) -> bool:
+        return sim.step_count - self.last_step >= self.interval
+
+    def __repr__(self) -> str:
+        return f"IterationInterval({self.interval})"
+
+
+class WallTimeInterval(Schedule):
+    def __init__(self, seconds: float, clock: Callable[[], float] = wallclock.perf_counter):
+        if not seconds > 0.0:
+            raise ValueError(f"WallTimeInterval: seconds = {seconds}: must be > 0")
+        self.seconds = float(seconds)
+        self.clock = clock
+        self.last_wall = clock()
+
+    def actuated(self, sim) -> None:
+        self.last_wall = self.clock()
+
+    def due(self, sim) -> bool:
+        return self.clock() - self.last_wall >= self.seconds
+
+    def __repr__(self) -> str:
+        return f"WallTimeInterval({self.seconds!r})"
+
+
+class AnyOf(Schedule):
+    def __init__(self, *schedules: Schedule):
+        self.schedules = schedules
+
+    def start(self, sim) -> None:
+        for schedule in self.schedules:
+            schedule.start(sim)
+
+    def actuated(self, sim) -> None:
+        for schedule in self.schedules:
+            schedule.actuated(sim)
+
+    def due(self, sim) -> bool:
+        return any(schedule.due(sim) for schedule in self.schedules)
+
+    def next_stop(self, time: float) -> float | None:
+        stops = [s for s in (schedule.next_stop(time) for schedule in self.schedules) if s is not None]
+        return min(stops) if stops else None
+
+    def __repr__(self) -> str:
+        return "AnyOf(" + ", ".join(map(repr, self.schedules)) + ")"
+
+
+@dataclass
+class Callback:
+    """`func(sim)` on `schedule`; also once at the start of a run from t = 0 (`at_start`) and at its
+    end, wherever that is (t_end, --max-steps), unless it just ran at that time (`at_end`)."""
+
+    func: Callable
+    schedule: Schedule
+    name: str = ""
+    at_start: bool = False
+    at_end: bool = False
+    last_time: float | None = field(default=None, repr=False)
+    """Simulated time it last ran."""
+
+    def __call__(self, sim) -> None:
+        self.func(sim)
+        self.schedule.actuated(sim)
+        self.last_time = sim.time
+
+
+def run_due(callbacks, sim, final: bool = False) -> None:
+    """One host check: each callback in list order whose schedule is due (or, at the end of the run,
+    that wants to run there and has not yet at this time)."""
+    for callback in callbacks:
+        if callback.schedule.due(sim) or (final and callback.at_end and callback.last_time != sim.time):
+            callback(sim)
+
+
+def next_stop(callbacks, time: float, t_end: float) -> float:
+    """The next time a step must land on: the earliest aligned schedule time before t_end, else t_end."""
+    stops = [s for s in (c.schedule.next_stop(time) for c in callbacks) if s is not None]
+    stops = [s for s in stops if s < t_end * (1.0 - TIME_TOLERANCE)]
+    return min(stops) if stops else t_end
 
 
 class OutputConfig(Table):
@@ -19,3 +183,26 @@ class OutputConfig(Table):
     )
     checkpoint_wall_seconds: float | None = option(
         None, "also checkpoint when this much wall-clock time passed since the last one", unit="s", check=positive)
+
+    def snapshot_interval(self, t_end: float) -> float:
+        return self.interval if self.interval is not None else t_end / 10.0
+
+    def snapshot_schedule(self, t_end: float) -> TimeInterval:
+        """Snapshots land exactly on every multiple of the interval (and the run's start and end)."""
+        return TimeInterval(self.snapshot_interval(t_end), aligned=True)
+
+    def checkpoint_schedule(self, t_end: float, clock: Callable[[], float] = wallclock.perf_counter) -> Schedule | None:
+        """At every snapshot (interval unset), at each multiple of checkpoint_interval without shortening a
+        step, and/or by wall time; None if neither (checkpoint_interval = 0 without wall seconds)."""
+        if self.checkpoint_interval is None:
+            by_time = TimeInterval(self.snapshot_interval(t_end), aligned=False)
+        elif self.checkpoint_interval > 0.0:
+            by_time = TimeInterval(self.checkpoint_interval, aligned=False)
+        else:
+            by_time = None
+        by_wall = None if self.checkpoint_wall_seconds is None else WallTimeInterval(self.checkpoint_wall_seconds,
+                                                                                      clock)
+        parts = [s for s in (by_time, by_wall) if s is not None]
+        if not parts:
+            return None
+        return parts[0] if len(parts) == 1 else AnyOf(*parts)

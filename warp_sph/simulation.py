@@ -9,7 +9,6 @@ clock (a few bytes) and runs the non-finite guard.
 from __future__ import annotations
 
 import math
-from typing import Callable
 
 import numpy as np
 import warp as wp
@@ -24,6 +23,7 @@ from .physics.gravity import GravityConfig
 from .physics.viscosity import ViscosityConfig
 from .precision import numpy_dtype
 from .scenes import build_scene
+from .schedules import next_stop, run_due
 from .schema import to_dict
 
 
@@ -177,14 +177,16 @@ class Simulation(Engine):
         self.check_finite()
         self._check_time_step(steps_before)
 
-    def advance_to(self, t_stop: float, max_steps: int | None = None,
-                   on_batch: Callable[[Simulation], None] | None = None) -> bool:
+    def advance_to(self, t_stop: float, max_steps: int | None = None, callbacks=(), t_end: float | None = None) -> bool:
         """Step until time t_stop exactly (the last step is shortened). False if max_steps stopped it first.
 
-        on_batch(sim) runs after each batch that ends before t_stop and max_steps (progress, checkpoints).
+        At every host check (after each batch: clock read, NaN guard, grid adaptation) the
+        `callbacks` whose schedules are due run (warp_sph.schedules); the check that ends the run
+        (t_end, default t_stop, or max_steps) also runs those that want the end.
         """
         batch = self.config.run.check_interval
         start_time = self._time
+        t_end = t_stop if t_end is None else t_end
         with wp.ScopedDevice(self.device):
             self.integrator.set_stop(t_stop)
             while self._time < t_stop:
@@ -203,6 +205,7 @@ class Simulation(Engine):
                     # RK2 leaves the midpoint density: check the state at its own positions. The next
                     # step reuses this evaluation, so it costs nothing.
                     self.integrator.refresh_derived_fields()
+                # The NaN guard: before the grid adapts, so that a NaN h is reported as what it is.
                 self.check_finite()
                 if self._time < t_stop:
                     self._check_collapse(t_stop - start_time)
@@ -210,8 +213,8 @@ class Simulation(Engine):
                     self.integrator.derived_fields_current = False
                 if self._steps == steps_before and self._time < t_stop:
                     raise RuntimeError(f"time step collapsed to {self._dt:g} at t = {self._time:g}")
-                if on_batch is not None and self._time < t_stop and (max_steps is None or self._steps < max_steps):
-                    on_batch(self)
+                final = self._time >= t_end or (max_steps is not None and self._steps >= max_steps)
+                run_due(callbacks, self, final=final)
         return True
 
     def _check_collapse(self, span: float):
@@ -288,45 +291,29 @@ class Simulation(Engine):
         self.refresh()
         return conserved_totals(self.state, self.gamma)
 
-    # --- running with output ------------------------------------------------------------------
-    def run(
-        self,
-        t_end: float,
-        output_interval: float | None = None,
-        on_snapshot: Callable[[Simulation], None] | None = None,
-        max_steps: int | None = None,
-        on_batch: Callable[[Simulation], None] | None = None,
-    ) -> bool:
-        """Advance to t_end, calling on_snapshot at t = 0 (if not yet past it), every output_interval and at the end.
+    # --- running with schedules ---------------------------------------------------------------
+    def run(self, t_end: float, callbacks=(), max_steps: int | None = None) -> bool:
+        """Advance to t_end, running each callback (warp_sph.schedules.Callback) when its schedule is due.
 
-        Returns False if max_steps stopped the run early (a final snapshot is still taken). on_batch(sim) runs
-        between batches that are not followed by a snapshot (the clock was just read: no extra sync).
+        Aligned time schedules (snapshots) add stop times that steps land on exactly. From step 0 the
+        callbacks that want the start run first; at the end (t_end, or max_steps, which returns
+        False) those that want the end run unless they just did at that time.
         """
         if not t_end > self._time:
             raise ValueError(f"t_end = {t_end}: must be after the current time {self._time}")
-        times = []
-        if output_interval is not None:
-            if not output_interval > 0.0:
-                raise ValueError(f"output_interval = {output_interval}: must be > 0")
-            k = math.floor(self._time / output_interval + 1e-9) + 1
-            while k * output_interval < t_end * (1.0 - 1e-12):
-                times.append(k * output_interval)
-                k += 1
-        times.append(t_end)
-        last_snapshot = [None]
-
-        def snapshot():
-            # A snapshot per distinct time: --max-steps may stop the run exactly on an output time.
-            if on_snapshot is not None and self._time != last_snapshot[0]:
-                on_snapshot(self)
-                last_snapshot[0] = self._time
-
+        callbacks = list(callbacks)
+        for callback in callbacks:
+            callback.schedule.start(self)
         if self._steps == 0:
-            snapshot()
-        for t_stop in times:
-            finished = self.advance_to(t_stop, max_steps=max_steps, on_batch=on_batch)
-            snapshot()
-            if not finished:
+            for callback in callbacks:
+                if callback.at_start:
+                    callback(self)
+        while self._time < t_end:
+            stop = next_stop(callbacks, self._time, t_end)
+            if not self.advance_to(stop, max_steps=max_steps, callbacks=callbacks, t_end=t_end):
+                # --max-steps may stop exactly on a schedule time: the last host check ran the end.
+                return False
+            if max_steps is not None and self._steps >= max_steps and self._time < t_end:
                 return False
         return True
 
