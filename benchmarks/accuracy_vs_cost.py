@@ -75,7 +75,6 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 CONFIGS = ROOT / "configs"
-sys.path.insert(0, str(ROOT))
 
 WARMUP_STEPS = 30
 REPEATS = 3

@@ -19,10 +19,10 @@ part throughput "${LIMIT_THROUGHPUT:-170}" python3 benchmarks/throughput.py --ou
 # Cold start (compilation included) is the first throughput row's cold_start_s; the warm start is a
 # fresh process on the kernel cache the throughput run filled.
 part start_warm 20 python3 benchmarks/start_time.py
-part kh_growth "${LIMIT_KH:-100}" python3 benchmarks/gpu_validation.py --part kh_growth --out "$OUT"
-part sedov_million "${LIMIT_SEDOV:-50}" python3 benchmarks/gpu_validation.py --part sedov_million --out "$OUT"
-part kh_alpha "${LIMIT_KH_ALPHA:-40}" python3 benchmarks/gpu_validation.py --part kh_alpha --out "$OUT"
-part evrard_tree "${LIMIT_EVRARD:-40}" python3 benchmarks/gpu_validation.py --part evrard_tree --out "$OUT"
+part kh_growth "${LIMIT_KH:-100}" python3 validation/gpu_validation.py --part kh_growth --out "$OUT"
+part sedov_million "${LIMIT_SEDOV:-50}" python3 validation/gpu_validation.py --part sedov_million --out "$OUT"
+part kh_alpha "${LIMIT_KH_ALPHA:-40}" python3 validation/gpu_validation.py --part kh_alpha --out "$OUT"
+part evrard_tree "${LIMIT_EVRARD:-40}" python3 validation/gpu_validation.py --part evrard_tree --out "$OUT"
 part gravity "${LIMIT_GRAVITY:-30}" python3 benchmarks/gravity_throughput.py --sizes 1e4,1e5,1e6 --direct-max 1e5 \
   --theta 0.5 --out "$OUT/gravity.jsonl"
 grep -E '^(===|\||\{"resolution)' "$LOG" | grep -v '^| ---' | tail -n 90

@@ -22,15 +22,12 @@ Runs without pyvista.
 import argparse
 import json
 import statistics
-import sys
 import time
-from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
 import warp as wp
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from warp_sph.physics.gravity import GravityConfig, GravitySolver  # noqa: E402
 from warp_sph.physics.gravity.shared import gravity_key  # noqa: E402

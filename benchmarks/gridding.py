@@ -266,7 +266,6 @@ def main(argv=None):
     parser.add_argument("--sedov-t", type=float, default=0.1)
     args = parser.parse_args(argv)
 
-    sys.path.insert(0, str(ROOT))
     import warp as wp
 
     wp.config.quiet = True

@@ -11,14 +11,12 @@ is the first row of the same scene, measured in this run. Runs without pyvista (
 import argparse
 import json
 import statistics
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 import warp as wp
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from warp_sph import Simulation  # noqa: E402
 

@@ -13,13 +13,7 @@ import time
 
 START = time.perf_counter()
 
-import sys  # noqa: E402
-from pathlib import Path  # noqa: E402
-
-import warp as wp  # noqa: E402
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+import warp as wp  # noqa: E402  (after START: the import is part of the start time)
 
 
 def main():

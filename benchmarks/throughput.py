@@ -25,14 +25,12 @@ import argparse
 import json
 import math
 import statistics
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 import warp as wp
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from warp_sph import Simulation  # noqa: E402
 from warp_sph.neighbors import grid_point_function  # noqa: E402

@@ -7,7 +7,7 @@
    exact solution -> docs/images/sod_profiles.png
 2. Kelvin-Helmholtz at resolution 64 to t = 0.5: the density map -> docs/images/kh_density.png and
    the conserved totals -> docs/images/kh_totals.png
-3. The same run in ParaView (benchmarks/paraview_screenshot.py: Point Gaussian, coloured by
+3. The same run in ParaView (docs/paraview_screenshot.py: Point Gaussian, coloured by
    density) -> docs/images/paraview_kh_density.png (skipped with a message without pvpython)
 4. Rayleigh-Taylor, the shipped config at resolution 96 to t = 5 (6144 particles, frozen walls
    included; ~2.5 min on 2 CPU cores): the density map -> docs/images/rayleigh_taylor.png
@@ -50,7 +50,6 @@ def _run(config: str, name: str, *overrides: str) -> Path:
 
 
 def main(names=()) -> int:
-    sys.path.insert(0, str(REPO))
     from warp_sph.plot import map_figure, profile_figure, totals_figure
 
     wanted = set(names) or {"sod", "kelvin_helmholtz", "rayleigh_taylor"}
@@ -85,7 +84,7 @@ def main(names=()) -> int:
         print("pvpython not found: docs/images/paraview_kh_density.png not regenerated", file=sys.stderr)
         return 0
     shot = IMAGES / "paraview_kh_density.png"
-    subprocess.run([sys.executable, str(REPO / "benchmarks" / "paraview_screenshot.py"), str(kh), str(shot),
+    subprocess.run([sys.executable, str(REPO / "docs" / "paraview_screenshot.py"), str(kh), str(shot),
                     "--size", "720x540"], check=True)
     _shrink(shot)
     return 0

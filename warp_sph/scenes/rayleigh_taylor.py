@@ -38,7 +38,7 @@ residual falls from 1.06 (2 g0) to 6e-4.
 What to expect from standard SPH here: its spurious surface tension at the contact (~ P h) resists
 the mode. With the M6 quintic spline at eta = 1, adaptive h and no viscosity, the cosh-fitted
 growth rate of the eigenmode seed over 0 <= t <= 2 at the standard P_i = 2.5 is 0 at resolution 32
-(the mode decays), 0.59 at 48, 0.75 at 64 and 0.86 at 96 (benchmarks/RESULTS.md), against 1.147 for
+(the mode decays), 0.59 at 48, 0.75 at 64 and 0.86 at 96 (validation/RESULTS.md), against 1.147 for
 the incompressible diffuse-interface theory (0.79 of the sharp 1.447). The M4 cubic spline at eta = 1.2 behaves as an elastic solid at these amplitudes (a steady
 cellular flow of |v| = 0.01 oscillates with a period of ~0.6 instead of persisting) and does not
 grow the mode at 64 either (uniform packing, eigenmode seed).

@@ -1,9 +1,9 @@
 """Validation runner: each problem at several resolutions, errors against exact/reference solutions.
 
     from warp_sph.validation import run_problem, PROBLEMS
-    result = run_problem("sod", device="cuda:0", quick=True)
+    result = run_problem("sod", device="cuda:0", quick=True, configs_dir="configs")
 
-`benchmarks/validate.py` runs them all and writes a report (markdown, JSON, plots).
+`validation/validate.py` (in the repository) runs them all and writes a report (markdown, JSON, plots).
 Metric definitions: `warp_sph.validation.metrics` (L1 = plain particle mean of |f - f_exact|,
 unnormalised).
 """

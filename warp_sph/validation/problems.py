@@ -13,6 +13,9 @@ for the figures of the highest resolution that finished)::
 that hits a non-finite state (or a collapsed time step) is kept with ``finite = False``, the
 message in ``failure`` and NaN metrics. All runs use ``Simulation.from_config`` with dotted
 overrides and write no output files.
+
+Each problem runs a config file ``<configs_dir>/<problem>.toml``: the package ships no configs, so the
+caller names the directory (validation/validate.py and the tests pass the repository's ``configs/``).
 """
 
 from __future__ import annotations
@@ -60,7 +63,6 @@ from .metrics import (
     threshold_radius,
 )
 
-CONFIGS_DIR = Path(__file__).resolve().parent.parent.parent / "configs"
 RIEMANN_PROBLEMS = ("sod", "toro_1", "toro_2", "toro_3", "toro_4", "toro_5")
 RIEMANN_WINDOW = (0.1, 0.9)
 
@@ -103,17 +105,19 @@ def _settings(key: str, quick: bool) -> dict:
 
 
 def _config_path(name: str, configs_dir) -> Path:
-    path = Path(configs_dir or CONFIGS_DIR) / f"{name}.toml"
+    if configs_dir is None:
+        raise ValueError(f"validation problem {name!r}: pass configs_dir, the directory of its config file "
+                         f"{name}.toml (the repository's configs/)")
+    path = Path(configs_dir) / f"{name}.toml"
     if not path.is_file():
         raise FileNotFoundError(f"validation config {path} not found")
     return path
 
 
 def _display_path(path: Path) -> str:
-    try:
-        return str(Path(path).resolve().relative_to(CONFIGS_DIR.parent))
-    except ValueError:
-        return str(path)
+    """The config as the report names it: its directory and file name (configs/sod.toml)."""
+    path = Path(path)
+    return f"{path.parent.name}/{path.name}"
 
 
 def _log(log, message: str):

@@ -11,7 +11,7 @@ import warp as wp
 
 from warp_sph.cli import EXIT_BAD_CONFIG, main
 
-REPO = Path(__file__).resolve().parent.parent
+REPO = Path(__file__).resolve().parents[2]
 SOD = str(REPO / "configs" / "sod.toml")
 
 

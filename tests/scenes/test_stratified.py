@@ -114,6 +114,7 @@ def run_atmosphere(sim, t_end, samples):
     return v_max, l1, walls_still, gas_between_walls(sim, frozen, x0[frozen])
 
 
+@pytest.mark.slow
 def test_atmosphere_2d_stays_static_for_four_sound_crossings():
     sim = Simulation.from_config(atmosphere_config(resolution=32, width=0.375))
     crossing = sim.scene.info["sound_crossing_time"]
@@ -172,6 +173,7 @@ def rt_history(sim, t_end, interval):
     return np.array(times), np.array(amplitudes)
 
 
+@pytest.mark.slow
 def test_rayleigh_taylor_mode_grows_near_linear_theory():
     """At 32 particles per unit length the standard P_i = 2.5 suppresses the mode (SPH's spurious
     surface tension grows with P h: measured sigma 0, 0.59 at 48, 0.75 at 64); at P_i = 1 it grows."""
@@ -230,13 +232,14 @@ def test_mode_amplitude_and_cosh_fit():
 
 
 # ------------------------------------------------------------------------------------- validation runner
-def test_validation_runner_problems_end_to_end(device, tmp_path):
+def test_validation_runner_problems_end_to_end(device, tmp_path, configs_dir):
     from warp_sph.validation import PROBLEMS, validate_hydrostatic_atmosphere, validate_rayleigh_taylor
     from warp_sph.validation.report import format_table, write_report
 
     assert {"hydrostatic_atmosphere", "rayleigh_taylor"} <= set(PROBLEMS)
-    rt = validate_rayleigh_taylor(resolutions=[16], device=device, t_end=0.3)
-    atmosphere = validate_hydrostatic_atmosphere(resolutions=[24], device=device, t_end=0.25)
+    rt = validate_rayleigh_taylor(resolutions=[16], device=device, t_end=0.3, configs_dir=configs_dir)
+    atmosphere = validate_hydrostatic_atmosphere(resolutions=[24], device=device, t_end=0.25,
+                                                 configs_dir=configs_dir)
     (run,) = rt["runs"]
     assert run["finite"] and len(run["amplitudes"]) == 4
     assert run["theory"] == pytest.approx(1.147, abs=0.01) and run["sharp_theory"] == pytest.approx(1.447, abs=1e-3)

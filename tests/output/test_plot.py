@@ -20,7 +20,7 @@ from warp_sph.cli import main  # noqa: E402
 from warp_sph.io.vtk import read_snapshot  # noqa: E402
 from warp_sph.plot import MissingDependencyError, PlotError, load_run, map_figure, plot_run, profile_figure  # noqa: E402
 
-REPO = Path(__file__).resolve().parent.parent
+REPO = Path(__file__).resolve().parents[2]
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
 

@@ -25,7 +25,7 @@ from warp_sph.scenes._sphere import enclosed_fraction, lattice_ball
 from warp_sph.schema import ConfigError
 from warp_sph.simulation import Simulation
 
-CONFIGS = Path(__file__).resolve().parent.parent / "configs"
+CONFIGS = Path(__file__).resolve().parents[2] / "configs"
 EVRARD = CONFIGS / "evrard.toml"
 POLYTROPE = CONFIGS / "polytrope.toml"
 
@@ -131,6 +131,7 @@ def test_scenes_refuse_configs_without_self_gravity_or_with_the_wrong_gamma():
 
 
 # ------------------------------------------------------------------------------ runs
+@pytest.mark.slow
 def test_short_evrard_collapse_conserves_energy_and_releases_potential_energy():
     sim = Simulation.from_config(EVRARD, overrides=["scene.resolution=12", "time.t_end=0.8"], device="cpu")
     assert sim.state.particle_count == 899
@@ -161,6 +162,7 @@ def _polytrope_errors(sim, profile, times, bins=5):
     return np.array(errors)
 
 
+@pytest.mark.slow
 def test_polytrope_stays_near_equilibrium_and_a_cooled_one_does_not():
     p = LaneEmden1()
     times = np.array([0.0, 0.5, 1.0, 1.5, 2.0]) * p.dynamical_time
@@ -205,13 +207,13 @@ def test_evrard_and_polytrope_validation_end_to_end(tmp_path):
     from warp_sph.validation import validate_evrard, validate_polytrope
     from warp_sph.validation.report import format_table, json_ready, write_plots
 
-    evrard = validate_evrard(resolutions=[8], device="cpu", t_end=0.3, interval=0.1)
+    evrard = validate_evrard(resolutions=[8], device="cpu", t_end=0.3, interval=0.1, configs_dir=CONFIGS)
     run = evrard["runs"][0]
     assert run["finite"] and run["times"] == pytest.approx([0.0, 0.1, 0.2, 0.3])
     assert run["thermal"][0] == pytest.approx(0.05, rel=1e-10)
     assert run["potential_energy_min_time"] == pytest.approx(0.3) and run["energy_drift_max"] < 1e-2
     assert evrard["reference"]["potential_energy_min"] < run["potential_energy_min"] < -0.66
-    polytrope = validate_polytrope(resolutions=[8], device="cpu", t_end=0.5)
+    polytrope = validate_polytrope(resolutions=[8], device="cpu", t_end=0.5, configs_dir=CONFIGS)
     run = polytrope["runs"][0]
     assert run["finite"] and run["l1_start"] < 0.1 and run["mass_outside"] == 0.0
     for result in (evrard, polytrope):

@@ -2,8 +2,8 @@
 density maps at t = 1 and 1.5 (docs/images/kh_192.png). About 35-45 minutes per variant on a
 2-core CPU; run the two variants in parallel:
 
-    python benchmarks/kh_switch_cpu.py run alpha &  python benchmarks/kh_switch_cpu.py run balsara
-    python benchmarks/kh_switch_cpu.py plot docs/images/kh_192.png
+    python validation/kh_switch_cpu.py run alpha &  python validation/kh_switch_cpu.py run balsara
+    python validation/kh_switch_cpu.py plot docs/images/kh_192.png
 
 Results go to runs/cpu_kh/kh192_<variant>.json and _maps.npz (the validation result of
 validate_kelvin_helmholtz: amplitude every 0.05, growth rate over 0.25 <= t <= 0.8).
@@ -16,8 +16,6 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
-sys.path.insert(0, str(ROOT / "benchmarks"))
 
 from gpu_validation import draw_density_map, snapshot_arrays  # noqa: E402
 OUT = ROOT / "runs" / "cpu_kh"
@@ -33,6 +31,7 @@ def run(variant: str):
     wp.config.quiet = True
     overrides = ["physics.viscosity.switch=none"] if variant == "alpha" else []
     result = validate_kelvin_helmholtz(resolutions=(RESOLUTION,), device="cpu", t_end=1.5, overrides=overrides,
+                                       configs_dir=ROOT / "configs",
                                        snapshot_times=(1.0, 1.5), log=print)
     OUT.mkdir(parents=True, exist_ok=True)
     np.savez_compressed(OUT / f"kh{RESOLUTION}_{variant}_maps.npz", **snapshot_arrays(result["plot"]["snapshots"]))

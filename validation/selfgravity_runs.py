@@ -1,7 +1,7 @@
 """The long self-gravity validation runs: Evrard to t = 3 and the polytrope over several dynamical times.
 
-    python benchmarks/selfgravity_runs.py [--device cpu] [--evrard 12,16,20] [--polytrope 12,16,20]
-                                          [--polytrope-t-dyn 3] [--out benchmarks/selfgravity]
+    python validation/selfgravity_runs.py [--device cpu] [--evrard 12,16,20] [--polytrope 12,16,20]
+                                          [--polytrope-t-dyn 3] [--out validation/selfgravity]
 
 Runs `warp_sph.validation.validate_evrard` / `validate_polytrope` (configs/evrard.toml,
 configs/polytrope.toml) at the given resolutions and writes to OUT:
@@ -21,7 +21,6 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
 
 import warp as wp  # noqa: E402
 
@@ -50,7 +49,7 @@ def main(argv=None):
     parser.add_argument("--evrard", default="12,16,20", help="resolutions (lattice points across the diameter)")
     parser.add_argument("--polytrope", default="12,16,20", help="resolutions")
     parser.add_argument("--polytrope-t-dyn", type=float, default=3.0, help="polytrope end time in dynamical times")
-    parser.add_argument("--out", default=str(ROOT / "benchmarks" / "selfgravity"))
+    parser.add_argument("--out", default=str(ROOT / "validation" / "selfgravity"))
     args = parser.parse_args(argv)
     wp.config.quiet = True
     wp.init()
@@ -60,7 +59,7 @@ def main(argv=None):
     results, start = [], time.perf_counter()
     if _ints(args.evrard):
         t0 = time.perf_counter()
-        result = validate_evrard(resolutions=_ints(args.evrard), device=args.device, log=log)
+        result = validate_evrard(resolutions=_ints(args.evrard), device=args.device, configs_dir=ROOT / "configs", log=log)
         result["problem_wall_s"] = time.perf_counter() - t0
         results.append(result)
         with open(out / "evrard_energy.csv", "w", newline="") as f:
@@ -77,7 +76,8 @@ def main(argv=None):
                 writer.writerow([ref["shells"]] + [f"{v:.8g}" for v in row])
     if _ints(args.polytrope):
         t0 = time.perf_counter()
-        result = validate_polytrope(resolutions=_ints(args.polytrope), device=args.device, log=log,
+        result = validate_polytrope(resolutions=_ints(args.polytrope), device=args.device, configs_dir=ROOT / "configs",
+                                    log=log,
                                     t_end_dynamical=args.polytrope_t_dyn)
         result["problem_wall_s"] = time.perf_counter() - t0
         results.append(result)
@@ -91,7 +91,7 @@ def main(argv=None):
     total = time.perf_counter() - start
     meta = default_meta(args.device, False, [r["problem"] for r in results],
                         {"git": _git_revision(), "total_wall_s": f"{total:.1f}",
-                         "command": "python benchmarks/selfgravity_runs.py " + " ".join(argv or sys.argv[1:])})
+                         "command": "python validation/selfgravity_runs.py " + " ".join(argv or sys.argv[1:])})
     path = write_report(results, out, meta)
     if (out / "evrard.png").exists():
         images = ROOT / "docs" / "images"

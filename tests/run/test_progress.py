@@ -19,7 +19,7 @@ from warp_sph.schedules import Callback, IterationInterval, TimeInterval
 from warp_sph.runner import run_config
 from warp_sph.simulation import Simulation
 
-REPO = Path(__file__).resolve().parent.parent
+REPO = Path(__file__).resolve().parents[2]
 KH = str(REPO / "configs" / "kelvin_helmholtz.toml")
 # Periodic unit square, 832 particles, ~27 steps per output interval.
 KH_ARGS = ["--device", "cpu", "--set", "scene.resolution=24", "--set", "time.t_end=0.1",

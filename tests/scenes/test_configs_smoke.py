@@ -15,7 +15,7 @@ import pytest
 from warp_sph.cli import main
 from warp_sph.io.vtk import read_snapshot
 
-REPO = Path(__file__).resolve().parent.parent
+REPO = Path(__file__).resolve().parents[2]
 CONFIGS = sorted((REPO / "configs").glob("*.toml"))
 STEPS = 3
 # Small enough to take seconds on 2 CPU cores; a new scene type needs an entry here.

@@ -1,6 +1,6 @@
 """Validation runner: every problem at several resolutions, errors against exact solutions, cost next to error.
 
-    python benchmarks/validate.py [--device cpu|cuda:0] [--quick] [--only sod,toro_3,...] [--out validation_report]
+    python validation/validate.py [--device cpu|cuda:0] [--quick] [--only sod,toro_3,...] [--out validation_report]
 
 Writes OUT/report.md (one markdown table per problem), OUT/results.json and OUT/<problem>.png (plots
 need matplotlib; without it they are skipped with a note). Prints the tables at the end.
@@ -17,7 +17,6 @@ import traceback
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
 
 import warp as wp  # noqa: E402
 
@@ -62,7 +61,8 @@ def main(argv=None):
         t0 = time.perf_counter()
         print(f"{name} ...", flush=True)
         try:
-            result = run_problem(name, device=device, quick=args.quick, log=lambda m: print(m, flush=True))
+            result = run_problem(name, device=device, quick=args.quick, configs_dir=ROOT / "configs",
+                                 log=lambda m: print(m, flush=True))
         except Exception as exc:  # one broken problem must not lose the others' report
             traceback.print_exc()
             result = {"problem": name, "kind": "error", "error": f"{type(exc).__name__}: {exc}", "runs": [],

@@ -24,7 +24,7 @@ from warp_sph.cli import EXIT_BAD_CONFIG, EXIT_NON_FINITE, main
 from warp_sph.io.vtk import read_snapshot
 from warp_sph.simulation import NonFiniteStateError, Simulation
 
-REPO = Path(__file__).resolve().parent.parent
+REPO = Path(__file__).resolve().parents[2]
 SOD = str(REPO / "configs" / "sod.toml")
 SMALL = ["--set", "scene.resolution=100"]
 SOD_ARGS = SMALL + ["--set", "time.t_end=0.02", "--set", "output.interval=0.005"]

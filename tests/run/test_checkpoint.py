@@ -28,7 +28,7 @@ from warp_sph.cli import EXIT_BAD_CONFIG, main
 from warp_sph.io.vtk import TMP_MARKER, read_snapshot
 from warp_sph.simulation import Simulation
 
-REPO = Path(__file__).resolve().parent.parent
+REPO = Path(__file__).resolve().parents[2]
 KH = str(REPO / "configs" / "kelvin_helmholtz.toml")
 SOD = str(REPO / "configs" / "sod.toml")
 # 832 particles, rk2 with signal-velocity viscosity, float32; ~27 steps per output interval.
@@ -92,6 +92,7 @@ def assert_readable(run: Path):
 # --- kill and resume -----------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_sigkill_then_resume_is_bitwise_identical(tmp_path):
     reference = tmp_path / "reference"
     rc, _, stderr = run_cli("run", KH, "--out", str(reference), "--quiet", *KH_ARGS)

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-_PATH = Path(__file__).resolve().parent.parent / "benchmarks" / "gridding.py"
+_PATH = Path(__file__).resolve().parents[2] / "benchmarks" / "gridding.py"
 _spec = importlib.util.spec_from_file_location("gridding_benchmark", _PATH)
 gridding = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(gridding)

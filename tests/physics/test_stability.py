@@ -3,9 +3,9 @@ and far from it, time steps far from the usual CFL number, tiny particle counts 
 domain. Each test states the numbers it was calibrated on (Warp 1.20.1, CPU); bounds sit ~30% above
 the measured errors unless said otherwise.
 
-Not repeated here (tests/test_initial_conditions.py, tests/test_cli_and_output.py): rejected particle
+Not repeated here (tests/scenes/test_initial_conditions.py, tests/run/test_cli.py): rejected particle
 data, one and two particles, coincident particles, the NaN guard's message and the exit code 3 of a
-1D run. The largest stable CFL numbers come from benchmarks/cfl_limits.py.
+1D run. The largest stable CFL numbers come from validation/cfl_limits.py.
 """
 
 from __future__ import annotations
@@ -67,7 +67,8 @@ def run_config(name, overrides, t_end=None):
 STRONG_SHOCKS = {"toro_3.toml": (0.103, 1.1), "toro_5.toml": (0.197, 1.8)}
 
 
-@pytest.mark.parametrize("config", list(STRONG_SHOCKS))
+@pytest.mark.parametrize("config", [pytest.param(c, marks=pytest.mark.slow) if c == "toro_5.toml" else c
+                                    for c in STRONG_SHOCKS])
 def test_strong_shock_stays_finite_positive_and_accurate(config):
     sim = run_config(config, ["scene.resolution=200"])
     assert_healthy(sim)
@@ -126,6 +127,7 @@ def test_toro_2_near_vacuum_stays_positive():
 
 # --- 3. large density contrasts at a contact in pressure equilibrium ------------------------------
 
+@pytest.mark.slow
 def test_contact_1_to_100_equal_mass_particles_stays_bounded():
     """riemann_1d, rho 1 | 0.01, P = 1, v = 0, adaptive h, resolution 100: equal-mass particles, so the
     light side's spacing is 1 (20 particles in x0 < x < 23) and its h (1.2) is 100 x the dense side's.
@@ -211,7 +213,7 @@ def test_sod_other_gammas(gamma):
 
 # --- 5. time steps ---------------------------------------------------------------------------------
 
-# benchmarks/cfl_limits.py: the largest stable CFL is 2.77 for leapfrog (this sound wave) and 1.90 for
+# validation/cfl_limits.py: the largest stable CFL is 2.77 for leapfrog (this sound wave) and 1.90 for
 # RK2 (viscous Sod at resolution 200, where max |v| overshoots first).
 WAVE_N, WAVE_DELTA = 64, 0.01
 

@@ -23,7 +23,7 @@ import pytest
 from warp_sph.cli import main
 from warp_sph.io.vtk import read_snapshot
 
-REPO = Path(__file__).resolve().parent.parent
+REPO = Path(__file__).resolve().parents[2]
 PVPYTHON = shutil.which("pvpython")
 POINT_ARRAYS = {"density": 1, "velocity": 3, "pressure": 1, "entropy": 1, "internal_energy": 1, "mass": 1,
                 "smoothing_length": 1, "particle_id": 1}

@@ -17,7 +17,7 @@ from warp_sph.config_reference import check_text, generate, sections
 from warp_sph.scenes import SCENES
 from warp_sph.schema import Check, at_least, describe, greater_than, in_range, increasing, positive
 
-REPO = Path(__file__).resolve().parent.parent
+REPO = Path(__file__).resolve().parents[2]
 REFERENCE = REPO / "docs" / "config_reference.md"
 KEY_ROW = re.compile(r"^\| `([^`]+)` \|")
 

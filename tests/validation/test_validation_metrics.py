@@ -103,8 +103,8 @@ def test_azimuthal_velocity_of_a_rigid_rotation():
     assert vphi_centre[0] == 0.0
 
 
-def test_tiny_sod_validation_end_to_end(device):
-    result = validate_riemann("sod", resolutions=[50, 100], device=device)
+def test_tiny_sod_validation_end_to_end(device, configs_dir):
+    result = validate_riemann("sod", resolutions=[50, 100], device=device, configs_dir=configs_dir)
     assert result["problem"] == "sod" and result["kind"] == "riemann"
     assert result["t_end"] == pytest.approx(0.2)
     runs = result["runs"]
@@ -128,14 +128,14 @@ def test_tiny_sod_validation_end_to_end(device):
     assert "## sod" in markdown_report([result], {"device": device})
 
 
-def test_a_failed_run_is_recorded_not_raised(device, monkeypatch):
+def test_a_failed_run_is_recorded_not_raised(device, monkeypatch, configs_dir):
     from warp_sph import NonFiniteStateError, Simulation
 
     def blow_up(self, t_stop, max_steps=None):
         raise NonFiniteStateError("synthetic blow-up", step=3, time=0.01, particle_id=7)
 
     monkeypatch.setattr(Simulation, "advance_to", blow_up)
-    result = validate_riemann("sod", resolutions=[50], device=device)
+    result = validate_riemann("sod", resolutions=[50], device=device, configs_dir=configs_dir)
     run = result["runs"][0]
     assert run["finite"] is False and "synthetic blow-up" in run["failure"]
     assert math.isnan(run["l1_density"]) and result["plot"] == {}

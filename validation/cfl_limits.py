@@ -1,6 +1,6 @@
 """The largest stable Courant number of each time integrator, measured.
 
-    python benchmarks/cfl_limits.py [--device cpu] [--cfl 0.05,0.1,...] [--refine 6] [--json FILE]
+    python validation/cfl_limits.py [--device cpu] [--cfl 0.05,0.1,...] [--refine 6] [--json FILE]
 
 Problems (each run from t = 0 at one CFL number C, dt = C min_i h_i / v_sig,i):
 
@@ -35,7 +35,6 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from warp_sph.simulation import NonFiniteStateError, Simulation  # noqa: E402
 

@@ -1,7 +1,7 @@
 """Validation runs too large for the CPU: Kelvin-Helmholtz growth and roll-up at 128^2-512^2,
 constant alpha against the Balsara switch, and million-particle stability runs.
 
-    python benchmarks/gpu_validation.py --part PART --out DIR [--device cuda:0]
+    python validation/gpu_validation.py --part PART --out DIR [--device cuda:0]
 
 Parts (run each in its own process, so that a time limit on one keeps the others' results):
   kh_growth    configs/kelvin_helmholtz.toml (M6, adaptive h, Balsara) at 128, 256, 512 to t = 2:
@@ -15,13 +15,12 @@ Parts (run each in its own process, so that a time limit on one keeps the others
   evrard_tree  configs/evrard.toml with the Barnes-Hut tree (theta 0.5) and eps = 0.01 at 32 and 48
                lattice points across (about 17k and 58k particles) to t = 3: the energies against the
                1D reference at N beyond the CPU's reach.
-Each writes DIR/<part>.json (the validation result, as in benchmarks/validate.py); `--plot DIR`
+Each writes DIR/<part>.json (the validation result, as in validation/validate.py); `--plot DIR`
 (here, with matplotlib) turns the files into report figures under DIR. Needs no pyvista.
 """
 
 import argparse
 import json
-import sys
 import time
 from functools import partial
 from pathlib import Path
@@ -29,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
+CONFIGS = ROOT / "configs"
 
 PARTS = ("kh_growth", "kh_alpha", "kh_million", "sedov_million", "evrard_tree")
 
@@ -75,14 +74,14 @@ def run_part(part: str, out: Path, device, smoke: bool = False):
             "kh_alpha": dict(t_end=1.5 * scale_t, overrides=["physics.viscosity.switch=none"]),
             "kh_million": dict(t_end=0.25 * scale_t, interval=0.05 * scale_t),
         }[part]
-        runs = [partial(validate_kelvin_helmholtz, resolutions=(n,), device=device, log=log, **options)
+        runs = [partial(validate_kelvin_helmholtz, resolutions=(n,), device=device, log=log, configs_dir=CONFIGS, **options)
                 for n in resolutions]
     elif part == "sedov_million":
-        runs = [partial(validate_sedov, 3, resolutions=(sedov_res,), device=device, log=log,
+        runs = [partial(validate_sedov, 3, resolutions=(sedov_res,), device=device, log=log, configs_dir=CONFIGS,
                         t_end=0.05 * (0.2 if smoke else 1.0))]
     elif part == "evrard_tree":
         tree = ["physics.gravity.method=tree", "physics.gravity.softening=0.01"]
-        runs = [partial(validate_evrard, resolutions=(n,), device=device, log=log, overrides=tree,
+        runs = [partial(validate_evrard, resolutions=(n,), device=device, log=log, configs_dir=CONFIGS, overrides=tree,
                         t_end=0.3 if smoke else 3.0) for n in ((8,) if smoke else (32, 48))]
     else:
         raise ValueError(f"--part {part!r}: choose from {', '.join(PARTS)}")

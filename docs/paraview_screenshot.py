@@ -1,13 +1,13 @@
 """Render a 2D run's density in ParaView (Point Gaussian, coloured by density) to a PNG, off screen.
 
-    python benchmarks/paraview_screenshot.py RUN_DIR OUT.png [--time T] [--size 800x600] [--field density]
-    pvpython benchmarks/paraview_screenshot.py RUN_DIR OUT.png          # the same, already in ParaView
+    python docs/paraview_screenshot.py RUN_DIR OUT.png [--time T] [--size 800x600] [--field density]
+    pvpython docs/paraview_screenshot.py RUN_DIR OUT.png          # the same, already in ParaView
 
 Made for the Kelvin-Helmholtz run (docs/images/paraview_kh_density.png):
 
     warp-sph run configs/kelvin_helmholtz.toml --out runs/kh64 --set scene.resolution=64 \
         --set time.t_end=0.5 --set output.interval=0.05
-    python benchmarks/paraview_screenshot.py runs/kh64 docs/images/paraview_kh_density.png
+    python docs/paraview_screenshot.py runs/kh64 docs/images/paraview_kh_density.png
 
 The render is what a user gets in the GUI with File > Open sim.pvd, the Point Gaussian
 representation, Coloring: density, at the last time (or --time): particles as splats of the
