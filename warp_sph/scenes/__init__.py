@@ -1,7 +1,9 @@
 """Scene types: each turns its `[scene]` table into particles (see `warp-sph scenes`).
 
 A scene module defines NAME, DESCRIPTION, its table `SceneConfig` (a schema.Table) and
-`build(config) -> Scene` (warp_sph.initial_conditions), and is listed once in SCENES below.
+`build(config) -> Scene` (warp_sph.initial_conditions: particles, not solver settings); the registry
+below imports it and lists it in SCENE_MODULES, the order `warp-sph scenes` and the docs use.
+warp_sph.config turns the tables into the [scene] union; `build_scene` runs a scene of a config.
 """
 
 from dataclasses import dataclass, replace
@@ -10,7 +12,11 @@ from typing import Callable, Literal
 from pydantic import create_model
 
 from ..initial_conditions import Scene
-from . import evrard, gresho, hydrostatic_atmosphere, kelvin_helmholtz, noh, polytrope, rayleigh_taylor, riemann_1d, sedov
+from . import evrard, gresho, hydrostatic_atmosphere, kelvin_helmholtz, noh, polytrope, rayleigh_taylor
+from . import riemann_1d, sedov
+
+SCENE_MODULES = (riemann_1d, kelvin_helmholtz, sedov, gresho, noh, hydrostatic_atmosphere, rayleigh_taylor, evrard,
+                 polytrope)
 
 
 @dataclass(frozen=True)
@@ -28,11 +34,7 @@ def scene_type(module) -> SceneType:
     return SceneType(module.NAME, module.DESCRIPTION, table, module.build)
 
 
-SCENES: dict[str, SceneType] = {
-    module.NAME: scene_type(module)
-    for module in (riemann_1d, kelvin_helmholtz, sedov, gresho, noh, hydrostatic_atmosphere, rayleigh_taylor, evrard,
-                   polytrope)
-}
+SCENES: dict[str, SceneType] = {module.NAME: scene_type(module) for module in SCENE_MODULES}
 
 
 def build_scene(config) -> Scene:

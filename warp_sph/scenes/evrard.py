@@ -27,7 +27,7 @@ BOX_RADII = 4.0
 
 class SceneConfig(Table):
     resolution: int = option(20, "lattice points across the diameter of the uniform sphere that is stretched; "
-                        "N ~ (pi/6) resolution^3 (20: 4185 particles)", check=at_least(4))
+                             "N ~ (pi/6) resolution^3 (20: 4185 particles)", check=at_least(4))
     mass: float = option(1.0, "total mass M", unit="mass", check=positive)
     radius: float = option(1.0, "radius R", unit="length", check=positive)
     internal_energy: float = option(0.05, "specific internal energy u, in units of G M / R", check=positive)

@@ -41,20 +41,20 @@ DESCRIPTION = "isothermal atmosphere at rest in a uniform field, periodic in x, 
 class SceneConfig(Table):
     dimension: int = option(2, "1 (a vertical column) or 2 (periodic in x)", choices=(1, 2))
     resolution: int = option(64, "1D: particles per unit length at mid-height; 2D: columns per unit width (the "
-                        "mid-height rows are a hexagonal packing of that spacing)", unit="1/length",
-                        check=at_least(4))
+                             "mid-height rows are a hexagonal packing of that spacing)", unit="1/length",
+                             check=at_least(4))
     density: float = option(1.0, "rho0 at y = 0", unit="mass/length^d", check=positive)
     sound_speed: float = option(1.0, "isothermal sound speed c: P = rho c^2, H = c^2 / g0", unit="length/time",
-                                     check=positive)
+                                check=positive)
     height: float = option(1.0, "height of the gas column", unit="length", check=positive)
     width: float = option(0.5, "2D: period in x", unit="length", check=positive)
     lattice: str = option("mapped", "2D: mapped (same count per row, spacing dy ~ 1/rho) or isotropic (count per row "
-                        "from the local density)", choices=strat.LATTICES)
+                          "from the local density)", choices=strat.LATTICES)
     refinements: int = option(0, "passes that refine the row pressures to the discrete hydrostatic equilibrium "
-                                   "of the rows (see _stratified.py); 0: the hydrostatic integral of the SPH density",
-                                   check=at_least(0))
+                              "of the rows (see _stratified.py); 0: the hydrostatic integral of the SPH density",
+                              check=at_least(0))
     wall_radii: float = option(3.0, "thickness of each wall layer in interaction radii (kernel support x h)",
-                                     check=at_least(2.0))
+                               check=at_least(2.0))
 
 
 def profile(s: SceneConfig, g0: float):

@@ -28,7 +28,7 @@ BOX_RADII = 3.0
 
 class SceneConfig(Table):
     resolution: int = option(16, "lattice points across the diameter of the uniform sphere that is stretched; "
-                        "N ~ (pi/6) resolution^3 (16: 2144 particles)", check=at_least(4))
+                             "N ~ (pi/6) resolution^3 (16: 2144 particles)", check=at_least(4))
     mass: float = option(1.0, "total mass M", unit="mass", check=positive)
     radius: float = option(1.0, "radius R = pi alpha", unit="length", check=positive)
 

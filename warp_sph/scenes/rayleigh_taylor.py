@@ -59,30 +59,31 @@ DESCRIPTION = "2D Rayleigh-Taylor instability (Abel 2011; Hopkins 2015): heavy o
 
 class SceneConfig(Table):
     resolution: int = option(64, "particles per unit length in the light (lower) gas", unit="1/length",
-                                    check=at_least(8))
+                             check=at_least(8))
     width: float = option(0.5, "period in x", unit="length", check=positive)
     height: float = option(1.0, "height of the gas column", unit="length", check=positive)
     interface: float = option(0.5, "height y_i of the interface", unit="length",
-                                                          check=positive)
+                              check=positive)
     density_bottom: float = option(1.0, "rho_1, the light gas below", check=positive)
     density_top: float = option(2.0, "rho_2, the heavy gas above", check=positive)
     pressure: float = option(2.5, "P_i, the pressure at the interface", check=positive)
-    interface_width: float = option(0.025, "Delta of the Fermi profile rho_1 + (rho_2 - rho_1) / (1 + exp(-(y - y_i)/Delta)); "
-                        "0: a sharp step", unit="length", check=at_least(0.0))
+    interface_width: float = option(0.025, "Delta of the Fermi profile rho_1 + (rho_2 - rho_1) / "
+                                    "(1 + exp(-(y - y_i)/Delta)); 0: a sharp step", unit="length", check=at_least(0.0))
     perturbation: float = option(0.025, "amplitude A of the seed v_y", unit="length/time")
-    seed: str = option("athena", "athena: v_y = A (1 + cos k(x - width/2)) (1 + cos 3 pi (y - y_i)) / 4 (|y - y_i| < 1/3); "
-                        "eigenmode: the divergence-free sharp-interface mode, v = A exp(-k |y - y_i|) "
-                        "(sign(y - y_i) sin, cos)(k (x - width/2))", choices=("athena", "eigenmode"))
+    seed: str = option("athena", "athena: v_y = A (1 + cos k(x - width/2)) (1 + cos 3 pi (y - y_i)) / 4 "
+                       "(|y - y_i| < 1/3); eigenmode: the divergence-free sharp-interface mode, "
+                       "v = A exp(-k |y - y_i|) "
+                       "(sign(y - y_i) sin, cos)(k (x - width/2))", choices=("athena", "eigenmode"))
     modes: int = option(1, "wavelengths of the seed across the width: k = 2 pi modes / width",
-                                                  check=at_least(1))
-    lattice: str = option("uniform", "uniform: one hexagonal packing, masses m ~ rho(y); equal masses: mapped (same count "
-                        "per row, spacing dy ~ 1/rho) or isotropic (count per row from the local density)",
-                        choices=("uniform",) + strat.LATTICES)
+                        check=at_least(1))
+    lattice: str = option("uniform", "uniform: one hexagonal packing, masses m ~ rho(y); equal masses: mapped (same "
+                          "count per row, spacing dy ~ 1/rho) or isotropic (count per row from the local density)",
+                          choices=("uniform",) + strat.LATTICES)
     refinements: int = option(20, "passes that refine the row pressures to the discrete hydrostatic equilibrium "
-                                    "of the unperturbed rows (see _stratified.py); 0: the hydrostatic integral of "
-                                    "the SPH density", check=at_least(0))
+                              "of the unperturbed rows (see _stratified.py); 0: the hydrostatic integral of "
+                              "the SPH density", check=at_least(0))
     wall_radii: float = option(3.0, "thickness of each wall layer in interaction radii (kernel support x h)",
-                                     check=at_least(2.0))
+                               check=at_least(2.0))
 
 
 def profile(s: SceneConfig, g0: float):

@@ -34,7 +34,8 @@ class SceneConfig(Table):
     right: FluidState = option(REQUIRED, "state for x > x0")
     x0: float = option(0.5, "initial discontinuity", unit="length")
     resolution: int = option(400, "particles per unit length in the left state", unit="1/length", check=positive)
-    domain: tuple[float, float] = option((0.0, 1.0), "[x_min, x_max] of the live particles", unit="length", check=increasing)
+    domain: tuple[float, float] = option((0.0, 1.0), "[x_min, x_max] of the live particles", unit="length",
+                                         check=increasing)
 
 
 def build(config) -> Scene:
