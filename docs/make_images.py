@@ -12,7 +12,7 @@ Sedov 2D 37 s, Noh 46 s, Gresho 4 s, polytrope 14 s, Rayleigh-Taylor 112 s, Kelv
 * ``kelvin_helmholtz``: resolution 64 to t = 1.5 (the end of McNally et al.'s Fig. 4): the density
   map at t = 0.5 -> kh_density.png, the mode amplitude M(t) of every snapshot against the reference
   -> kh_mode.png, the conserved totals -> kh_totals.png; the same run at t = 0.5 in ParaView
-  (benchmarks/paraview_screenshot.py: Point Gaussian, coloured by density) ->
+  (docs/paraview_screenshot.py: Point Gaussian, coloured by density) ->
   paraview_kh_density.png (skipped with a message without pvpython)
 * ``sedov``: 3D at resolution 24 to t = 0.03: the density slice through the centre ->
   sedov3d_slice.png and the radial profiles -> sedov3d_radial.png; 2D at resolution 64 to t = 0.1:
@@ -74,7 +74,6 @@ def _index_at(run, t: float) -> int:
 
 
 def main(names=()) -> int:
-    sys.path.insert(0, str(REPO))
     from warp_sph.plot import kh_mode_figure, load_run, map_figure, profile_figure, radial_figure, totals_figure
 
     unknown = set(names) - set(NAMES)
@@ -121,7 +120,7 @@ def main(names=()) -> int:
         print("pvpython not found: docs/images/paraview_kh_density.png not regenerated", file=sys.stderr)
         return 0
     shot = IMAGES / "paraview_kh_density.png"
-    subprocess.run([sys.executable, str(REPO / "benchmarks" / "paraview_screenshot.py"), str(kh.path), str(shot),
+    subprocess.run([sys.executable, str(REPO / "docs" / "paraview_screenshot.py"), str(kh.path), str(shot),
                     "--size", "720x540", "--time", "0.5"], check=True)
     _shrink(shot)
     return 0

@@ -15,7 +15,8 @@ import tomli_w
 import warp as wp
 
 from .config import Config
-from .scene import build_scene
+from .scenes import build_scene
+from .schedules import Callback, IterationInterval
 from .schema import ConfigError
 from .simulation import NonFiniteStateError, Simulation
 
@@ -115,8 +116,7 @@ def run_config(
     # Everything that can fail on the input happens before the run directory is touched.
     try:
         scene = build_scene(config)
-        sim = Simulation(scene.initial_conditions, scene.solver_options, device=config.run.device, scene=scene,
-                         keep_last_good=write_output)
+        sim = Simulation(scene.initial_conditions, config, scene=scene, keep_last_good=write_output)
     except ConfigError:
         raise
     except ValueError as err:
@@ -166,17 +166,13 @@ def run_config(
             "scene": config.scene_type,
             "particle_count": sim.state.particle_count,
             "integrator": sim.integrator.scheme,
-            "compiled_terms": compiled_terms(sim.options, sim.spec.frozen_particles),
+            "compiled_terms": sim.spec.compiled_terms,
             # The box, for readers of the run (warp_sph.io.read_run, the maps of `warp-sph plot`).
             "domain": domain_record(scene.initial_conditions.domain),
         }
         run_dir.write_metadata(metadata)
 
-    writer = None
-    if run_dir is not None:
-        writer = ckpt.CheckpointWriter(run_dir.path, config.output.checkpoint_interval,
-                                       config.output.checkpoint_wall_seconds, start_time=sim.time,
-                                       next_index=start_index)
+    writer = None if run_dir is None else ckpt.CheckpointWriter(run_dir.path, next_index=start_index)
     last_written = [sim.time if checkpoint is not None else None]
     start = wallclock.perf_counter()
     start_time, start_step = sim.time, sim.step_count
@@ -197,7 +193,7 @@ def run_config(
             "wall_seconds": wallclock.perf_counter() - start,
         })
 
-    def write_snapshot(s: Simulation, checkpoint_allowed: bool = True):
+    def write_snapshot(s: Simulation):
         nonlocal snapshots
         if last_written[0] is not None and s.time <= last_written[0]:
             return  # e.g. resumed with --max-steps already reached: this time is on disk
@@ -210,13 +206,15 @@ def run_config(
             label = "progress"
         snapshots += 1
         display.snapshot(s, label)
-        if writer is not None and checkpoint_allowed and s.step_count > 0 and writer.due(s.time, at_snapshot=True):
-            save_checkpoint(s)
 
-    def on_batch(s: Simulation):
-        display.batch(s)
-        if writer is not None and writer.due(s.time, at_snapshot=False):
-            save_checkpoint(s)
+    # Everything periodic, in the order it runs at a host check: a checkpoint counts the snapshot
+    # taken at the same time. The end of a run is always resumable (a longer t_end continues it).
+    callbacks = [Callback(write_snapshot, config.output.snapshot_schedule(config.time.t_end), "snapshot",
+                          at_start=True, at_end=True)]
+    checkpoint_schedule = config.output.checkpoint_schedule(config.time.t_end)
+    if writer is not None and checkpoint_schedule is not None:
+        callbacks.append(Callback(save_checkpoint, checkpoint_schedule, "checkpoint", at_end=True))
+    callbacks.append(Callback(display.batch, IterationInterval(1), "progress"))
 
     try:
         if sim.time >= config.time.t_end:
@@ -224,11 +222,7 @@ def run_config(
         elif max_steps is not None and sim.step_count >= max_steps:
             completed = False
         else:
-            completed = sim.run(config.time.t_end, config.output_interval, on_snapshot=write_snapshot,
-                                max_steps=max_steps, on_batch=on_batch)
-        # The end is always resumable (a longer t_end continues it), unless checkpoints are off.
-        if writer is not None and writer.enabled and sim.step_count > 0 and writer.last_time != sim.time:
-            save_checkpoint(sim)
+            completed = sim.run(config.time.t_end, callbacks, max_steps=max_steps)
     except NonFiniteStateError as err:
         display.close()
         # Everything already written stays as it is; the bad state itself is never written, but the
@@ -238,7 +232,7 @@ def run_config(
             note = {}
             if last is None or sim.time > last:
                 try:
-                    write_snapshot(sim, checkpoint_allowed=False)
+                    write_snapshot(sim)
                 except NonFiniteStateError as again:
                     # The last checked state fails at its own positions (RK2 midpoint passed): keep
                     # the snapshots as they are and say so.
@@ -311,22 +305,3 @@ def domain_record(domain) -> dict:
     """The simulation box as metadata.json holds it (read back by warp_sph.io.read_run)."""
     return {"lower": [float(v) for v in domain.lower], "upper": [float(v) for v in domain.upper],
             "periodic": [bool(v) for v in domain.periodic]}
-
-
-def compiled_terms(options, frozen_particles: bool) -> list[str]:
-    """What a run's kernels contain (for metadata and `warp-sph check`)."""
-    terms = ["density_summation", "entropy_eos", "pressure_force", "cfl_signal_velocity"]
-    if options.viscosity is not None:
-        terms += [f"viscosity:{options.viscosity.model}", "viscous_entropy_rate"]
-        if options.viscosity.switch != "none":
-            terms.append(f"viscosity_switch:{options.viscosity.switch}")
-    if options.conductivity is not None:
-        terms.append("artificial_conductivity")
-    if options.adaptive_h:
-        terms += ["adaptive_smoothing_length", "grad_h_terms"]
-    if frozen_particles:
-        terms.append("frozen_buffer_particles")
-    from .physics.gravity import compiled_gravity_terms
-
-    terms += compiled_gravity_terms(getattr(options, "gravity", None))
-    return terms

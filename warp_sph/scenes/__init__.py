@@ -1,9 +1,22 @@
-"""Scene types: each turns its `[scene]` table into particles (see `warp-sph scenes`)."""
+"""Scene types: each turns its `[scene]` table into particles (see `warp-sph scenes`).
 
-from dataclasses import dataclass
-from typing import Callable
+A scene module defines NAME, DESCRIPTION, its table `SceneConfig` (a schema.Table) and
+`build(config) -> Scene` (warp_sph.initial_conditions: particles, not solver settings); the registry
+below imports it and lists it in SCENE_MODULES, the order `warp-sph scenes` and the docs use.
+warp_sph.config turns the tables into the [scene] union; `build_scene` runs a scene of a config.
+"""
 
-from . import evrard, gresho, hydrostatic_atmosphere, kelvin_helmholtz, noh, polytrope, rayleigh_taylor, riemann_1d, sedov
+from dataclasses import dataclass, replace
+from typing import Callable, Literal
+
+from pydantic import create_model
+
+from ..initial_conditions import Scene
+from . import evrard, gresho, hydrostatic_atmosphere, kelvin_helmholtz, noh, polytrope, rayleigh_taylor
+from . import riemann_1d, sedov
+
+SCENE_MODULES = (riemann_1d, kelvin_helmholtz, sedov, gresho, noh, hydrostatic_atmosphere, rayleigh_taylor, evrard,
+                 polytrope)
 
 
 @dataclass(frozen=True)
@@ -11,11 +24,20 @@ class SceneType:
     name: str
     description: str
     config_class: type
+    """The scene's table with its `type` key (the tag of the [scene] union)."""
     build: Callable
 
 
-SCENES: dict[str, SceneType] = {
-    module.NAME: SceneType(module.NAME, module.DESCRIPTION, module.SceneConfig, module.build)
-    for module in (riemann_1d, kelvin_helmholtz, sedov, gresho, noh, hydrostatic_atmosphere, rayleigh_taylor, evrard,
-                   polytrope)
-}
+def scene_type(module) -> SceneType:
+    table = create_model(module.SceneConfig.__name__, __base__=module.SceneConfig, __module__=module.__name__,
+                         type=(Literal[module.NAME], module.NAME))
+    return SceneType(module.NAME, module.DESCRIPTION, table, module.build)
+
+
+SCENES: dict[str, SceneType] = {module.NAME: scene_type(module) for module in SCENE_MODULES}
+
+
+def build_scene(config) -> Scene:
+    """The particles of a validated config (warp_sph.config.Config), with the config and description attached."""
+    scene_type = SCENES[config.scene_type]
+    return replace(scene_type.build(config), config=config, description=scene_type.description)

@@ -11,12 +11,12 @@ start colder (E_th(0) = 0.0466 at N = 899, 0.0479 at N = 4185).
 Needs `[physics.gravity] self_gravity = true`; the gravitational constant is physics.gravity.G.
 """
 
-from dataclasses import dataclass, field
-
 import numpy as np
 
-from ..schema import ConfigError, at_least, option, positive
-from ..space import Domain
+from ..analysis.self_gravity import evrard_density, evrard_radius
+from ..initial_conditions import Domain, InitialConditions, Scene
+from ..schema import ConfigError, Table, at_least, option, positive
+from ..smoothing.config import smoothing_lengths
 from ._sphere import stretched_sphere
 
 NAME = "evrard"
@@ -25,18 +25,12 @@ BOX_RADII = 4.0
 """Half side of the neighbour-grid box in units of R (particles beyond it alias onto its cells: allowed)."""
 
 
-@dataclass(frozen=True)
-class SceneConfig:
-    resolution: int = field(
-        default=20,
-        metadata=option("lattice points across the diameter of the uniform sphere that is stretched; "
-                        "N ~ (pi/6) resolution^3 (20: 4185 particles)", check=at_least(4)),
-    )
-    mass: float = field(default=1.0, metadata=option("total mass M", unit="mass", check=positive))
-    radius: float = field(default=1.0, metadata=option("radius R", unit="length", check=positive))
-    internal_energy: float = field(
-        default=0.05, metadata=option("specific internal energy u, in units of G M / R", check=positive)
-    )
+class SceneConfig(Table):
+    resolution: int = option(20, "lattice points across the diameter of the uniform sphere that is stretched; "
+                             "N ~ (pi/6) resolution^3 (20: 4185 particles)", check=at_least(4))
+    mass: float = option(1.0, "total mass M", unit="mass", check=positive)
+    radius: float = option(1.0, "radius R", unit="length", check=positive)
+    internal_energy: float = option(0.05, "specific internal energy u, in units of G M / R", check=positive)
 
 
 def require_self_gravity(config, scene: str) -> float:
@@ -48,10 +42,7 @@ def require_self_gravity(config, scene: str) -> float:
     return gravity.G
 
 
-def build(config):
-    from ..analysis.self_gravity import evrard_density, evrard_radius
-    from ..scene import Scene, smoothing_lengths, solver_options
-    from ..simulation import InitialConditions
+def build(config) -> Scene:
 
     s = config.scene
     G = require_self_gravity(config, NAME)
@@ -69,10 +60,10 @@ def build(config):
         velocities=np.zeros_like(positions),
         masses=masses,
         entropies=entropies,
-        smoothing_lengths=smoothing_lengths(config, masses, density, 3),
+        smoothing_lengths=smoothing_lengths(config.smoothing, masses, density, 3),
         domain=Domain((-half,) * 3, (half,) * 3, (False,) * 3),
         internal_energies=np.full(count, u),
     )
     info = {"centre": [0.0, 0.0, 0.0], "G": G, "mass": s.mass, "radius": s.radius,
             "internal_energy": u}
-    return Scene(config, initial, solver_options(config), DESCRIPTION, info=info)
+    return Scene(initial, info=info)

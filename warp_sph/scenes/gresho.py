@@ -6,27 +6,23 @@ vortex in a periodic unit square, rho = 1. Errors are measured against the initi
 Particles start on a square lattice of `resolution` per unit length.
 """
 
-from dataclasses import dataclass, field
-
 import numpy as np
 
-from ..schema import at_least, option, positive
-from ..space import Domain
+from ..analysis.profiles import gresho_pressure, gresho_velocity
+from ..initial_conditions import Domain, InitialConditions, Scene
+from ..schema import Table, at_least, option, positive
+from ..smoothing.config import smoothing_lengths
 
 NAME = "gresho"
 DESCRIPTION = "2D Gresho-Chan vortex, periodic unit square (steady state)"
 
 
-@dataclass(frozen=True)
-class SceneConfig:
-    resolution: int = field(default=64, metadata=option("particles per unit length", check=at_least(8)))
-    density: float = field(default=1.0, metadata=option("uniform density", check=positive))
+class SceneConfig(Table):
+    resolution: int = option(64, "particles per unit length", check=at_least(8))
+    density: float = option(1.0, "uniform density", check=positive)
 
 
-def build(config):
-    from ..analysis.profiles import gresho_pressure, gresho_velocity
-    from ..scene import Scene, smoothing_lengths, solver_options
-    from ..simulation import InitialConditions
+def build(config) -> Scene:
 
     s = config.scene
     spacing = 1.0 / s.resolution
@@ -41,7 +37,7 @@ def build(config):
         velocities=gresho_velocity(positions),
         masses=masses,
         entropies=pressure / s.density**config.eos.gamma,
-        smoothing_lengths=smoothing_lengths(config, masses, density, 2),
+        smoothing_lengths=smoothing_lengths(config.smoothing, masses, density, 2),
         domain=Domain((0.0, 0.0), (1.0, 1.0), (True, True)),
     )
-    return Scene(config, initial, solver_options(config), DESCRIPTION)
+    return Scene(initial)

@@ -26,45 +26,35 @@ The analytic profile is `Scene.info["profile"]` (compare with warp_sph.analysis.
 """
 
 import math
-from dataclasses import dataclass, field
-
 import numpy as np
 
-from ..schema import ConfigError, at_least, option, positive
+from ..initial_conditions import InitialConditions, Scene
+from ..schema import ConfigError, Table, at_least, option, positive
 from ..smoothing import get_smoothing_kernel
+from ..smoothing.config import smoothing_lengths
 from . import _stratified as strat
 
 NAME = "hydrostatic_atmosphere"
 DESCRIPTION = "isothermal atmosphere at rest in a uniform field, periodic in x, frozen walls top and bottom"
 
 
-@dataclass(frozen=True)
-class SceneConfig:
-    dimension: int = field(default=2, metadata=option("1 (a vertical column) or 2 (periodic in x)", choices=(1, 2)))
-    resolution: int = field(
-        default=64,
-        metadata=option("1D: particles per unit length at mid-height; 2D: columns per unit width (the "
-                        "mid-height rows are a hexagonal packing of that spacing)", unit="1/length",
-                        check=at_least(4)),
-    )
-    density: float = field(default=1.0, metadata=option("rho0 at y = 0", unit="mass/length^d", check=positive))
-    sound_speed: float = field(
-        default=1.0, metadata=option("isothermal sound speed c: P = rho c^2, H = c^2 / g0", unit="length/time",
-                                     check=positive))
-    height: float = field(default=1.0, metadata=option("height of the gas column", unit="length", check=positive))
-    width: float = field(default=0.5, metadata=option("2D: period in x", unit="length", check=positive))
-    lattice: str = field(
-        default="mapped",
-        metadata=option("2D: mapped (same count per row, spacing dy ~ 1/rho) or isotropic (count per row "
-                        "from the local density)", choices=strat.LATTICES),
-    )
-    refinements: int = field(
-        default=0, metadata=option("passes that refine the row pressures to the discrete hydrostatic equilibrium "
-                                   "of the rows (see _stratified.py); 0: the hydrostatic integral of the SPH density",
-                                   check=at_least(0)))
-    wall_radii: float = field(
-        default=3.0, metadata=option("thickness of each wall layer in interaction radii (kernel support x h)",
-                                     check=at_least(2.0)))
+class SceneConfig(Table):
+    dimension: int = option(2, "1 (a vertical column) or 2 (periodic in x)", choices=(1, 2))
+    resolution: int = option(64, "1D: particles per unit length at mid-height; 2D: columns per unit width (the "
+                             "mid-height rows are a hexagonal packing of that spacing)", unit="1/length",
+                             check=at_least(4))
+    density: float = option(1.0, "rho0 at y = 0", unit="mass/length^d", check=positive)
+    sound_speed: float = option(1.0, "isothermal sound speed c: P = rho c^2, H = c^2 / g0", unit="length/time",
+                                check=positive)
+    height: float = option(1.0, "height of the gas column", unit="length", check=positive)
+    width: float = option(0.5, "2D: period in x", unit="length", check=positive)
+    lattice: str = option("mapped", "2D: mapped (same count per row, spacing dy ~ 1/rho) or isotropic (count per row "
+                          "from the local density)", choices=strat.LATTICES)
+    refinements: int = option(0, "passes that refine the row pressures to the discrete hydrostatic equilibrium "
+                              "of the rows (see _stratified.py); 0: the hydrostatic integral of the SPH density",
+                              check=at_least(0))
+    wall_radii: float = option(3.0, "thickness of each wall layer in interaction radii (kernel support x h)",
+                               check=at_least(2.0))
 
 
 def profile(s: SceneConfig, g0: float):
@@ -83,9 +73,7 @@ def profile(s: SceneConfig, g0: float):
     return density, pressure, cumulative
 
 
-def build(config):
-    from ..scene import Scene, smoothing_lengths, solver_options
-    from ..simulation import InitialConditions
+def build(config) -> Scene:
 
     s = config.scene
     d = s.dimension
@@ -115,11 +103,10 @@ def build(config):
     masses = np.full(count, mass)
     y = column.positions[:, -1]
     domain = strat.column_domain(column, width, d, margin=max(wall_bottom, wall_top))
-    options = solver_options(config)
     zero_velocity = np.zeros((count, d))
     guess = InitialConditions(column.positions, zero_velocity, masses, pressure(y) / density(y) ** config.eos.gamma,
-                              smoothing_lengths(config, masses, density(y), d), domain, column.frozen)
-    eq = strat.hydrostatic_equilibrium(guess, column, options, config.run.device, g0, 0.0, float(pressure(0.0)),
+                              smoothing_lengths(config.smoothing, masses, density(y), d), domain, column.frozen)
+    eq = strat.hydrostatic_equilibrium(guess, column, config, g0, 0.0, float(pressure(0.0)),
                                        config.eos.gamma, s.refinements)
     strat.check_width(eq, width, kernel.support)
     if not np.all(eq.row_pressure > 0.0):
@@ -140,4 +127,4 @@ def build(config):
         "equilibrium_residuals": eq.residuals,
         "wall_rows": (column.gas_rows.start, len(column.rows.heights) - column.gas_rows.stop),
     }
-    return Scene(config, initial, options, DESCRIPTION, info=info)
+    return Scene(initial, info=info)

@@ -7,28 +7,26 @@ rounded so rows tile the box), and masses m_i = rho(y_i) * cell area so the smoo
 is represented with nearly equal masses.
 """
 
-from dataclasses import dataclass, field
-
 import numpy as np
 
-from ..schema import at_least, option, positive
-from ..space import Domain
+from ..initial_conditions import Domain, InitialConditions, Scene
+from ..schema import Table, at_least, option, positive
+from ..smoothing.config import smoothing_lengths
 
 NAME = "kelvin_helmholtz"
 DESCRIPTION = "2D Kelvin-Helmholtz instability (McNally, Lyra & Passy 2012), periodic unit square"
 
 
-@dataclass(frozen=True)
-class SceneConfig:
-    resolution: int = field(default=128, metadata=option("particles per unit length in the outer gas", check=at_least(8)))
-    density_outer: float = field(default=1.0, metadata=option("rho_1, outside the strip", check=positive))
-    density_inner: float = field(default=2.0, metadata=option("rho_2, in the strip 0.25 < y < 0.75", check=positive))
-    velocity_outer: float = field(default=0.5, metadata=option("U_1", unit="length/time"))
-    velocity_inner: float = field(default=-0.5, metadata=option("U_2", unit="length/time"))
-    pressure: float = field(default=2.5, metadata=option("uniform pressure", check=positive))
-    interface_width: float = field(default=0.025, metadata=option("smoothing length L of the interfaces", check=positive))
-    perturbation: float = field(default=0.01, metadata=option("amplitude of the seed v_y", unit="length/time"))
-    wavenumber: int = field(default=2, metadata=option("seed v_y = A sin(2 pi n x): n", check=at_least(1)))
+class SceneConfig(Table):
+    resolution: int = option(128, "particles per unit length in the outer gas", check=at_least(8))
+    density_outer: float = option(1.0, "rho_1, outside the strip", check=positive)
+    density_inner: float = option(2.0, "rho_2, in the strip 0.25 < y < 0.75", check=positive)
+    velocity_outer: float = option(0.5, "U_1", unit="length/time")
+    velocity_inner: float = option(-0.5, "U_2", unit="length/time")
+    pressure: float = option(2.5, "uniform pressure", check=positive)
+    interface_width: float = option(0.025, "smoothing length L of the interfaces", check=positive)
+    perturbation: float = option(0.01, "amplitude of the seed v_y", unit="length/time")
+    wavenumber: int = option(2, "seed v_y = A sin(2 pi n x): n", check=at_least(1))
 
 
 def profile(s: SceneConfig, y: np.ndarray):
@@ -61,9 +59,7 @@ def _lattice(count_x: int, y_lo: float, y_hi: float, rows: int):
     return np.stack([X.ravel() % 1.0, Y.ravel()], axis=1), dx * dy
 
 
-def build(config):
-    from ..scene import Scene, smoothing_lengths, solver_options
-    from ..simulation import InitialConditions
+def build(config) -> Scene:
 
     s = config.scene
     n_outer = s.resolution
@@ -87,7 +83,7 @@ def build(config):
         velocities=np.stack([vx, vy], axis=1),
         masses=masses,
         entropies=np.full(len(positions), s.pressure) / density**gamma,
-        smoothing_lengths=smoothing_lengths(config, masses, density, 2),
+        smoothing_lengths=smoothing_lengths(config.smoothing, masses, density, 2),
         domain=Domain((0.0, 0.0), (1.0, 1.0), (True, True)),
     )
-    return Scene(config, initial, solver_options(config), DESCRIPTION)
+    return Scene(initial)

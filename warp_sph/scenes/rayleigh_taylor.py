@@ -38,62 +38,52 @@ residual falls from 1.06 (2 g0) to 6e-4.
 What to expect from standard SPH here: its spurious surface tension at the contact (~ P h) resists
 the mode. With the M6 quintic spline at eta = 1, adaptive h and no viscosity, the cosh-fitted
 growth rate of the eigenmode seed over 0 <= t <= 2 at the standard P_i = 2.5 is 0 at resolution 32
-(the mode decays), 0.59 at 48, 0.75 at 64 and 0.86 at 96 (benchmarks/RESULTS.md), against 1.147 for
+(the mode decays), 0.59 at 48, 0.75 at 64 and 0.86 at 96 (validation/RESULTS.md), against 1.147 for
 the incompressible diffuse-interface theory (0.79 of the sharp 1.447). The M4 cubic spline at eta = 1.2 behaves as an elastic solid at these amplitudes (a steady
 cellular flow of |v| = 0.01 oscillates with a period of ~0.6 instead of persisting) and does not
 grow the mode at 64 either (uniform packing, eigenmode seed).
 """
 
 import math
-from dataclasses import dataclass, field
-
 import numpy as np
 
-from ..schema import ConfigError, at_least, option, positive
+from ..initial_conditions import InitialConditions, Scene
+from ..schema import ConfigError, Table, at_least, option, positive
 from ..smoothing import get_smoothing_kernel
+from ..smoothing.config import smoothing_lengths
 from . import _stratified as strat
 
 NAME = "rayleigh_taylor"
 DESCRIPTION = "2D Rayleigh-Taylor instability (Abel 2011; Hopkins 2015): heavy over light gas, walls top and bottom"
 
 
-@dataclass(frozen=True)
-class SceneConfig:
-    resolution: int = field(
-        default=64, metadata=option("particles per unit length in the light (lower) gas", unit="1/length",
-                                    check=at_least(8)))
-    width: float = field(default=0.5, metadata=option("period in x", unit="length", check=positive))
-    height: float = field(default=1.0, metadata=option("height of the gas column", unit="length", check=positive))
-    interface: float = field(default=0.5, metadata=option("height y_i of the interface", unit="length",
-                                                          check=positive))
-    density_bottom: float = field(default=1.0, metadata=option("rho_1, the light gas below", check=positive))
-    density_top: float = field(default=2.0, metadata=option("rho_2, the heavy gas above", check=positive))
-    pressure: float = field(default=2.5, metadata=option("P_i, the pressure at the interface", check=positive))
-    interface_width: float = field(
-        default=0.025,
-        metadata=option("Delta of the Fermi profile rho_1 + (rho_2 - rho_1) / (1 + exp(-(y - y_i)/Delta)); "
-                        "0: a sharp step", unit="length", check=at_least(0.0)))
-    perturbation: float = field(default=0.025, metadata=option("amplitude A of the seed v_y", unit="length/time"))
-    seed: str = field(
-        default="athena",
-        metadata=option("athena: v_y = A (1 + cos k(x - width/2)) (1 + cos 3 pi (y - y_i)) / 4 (|y - y_i| < 1/3); "
-                        "eigenmode: the divergence-free sharp-interface mode, v = A exp(-k |y - y_i|) "
-                        "(sign(y - y_i) sin, cos)(k (x - width/2))", choices=("athena", "eigenmode")))
-    modes: int = field(default=1, metadata=option("wavelengths of the seed across the width: k = 2 pi modes / width",
-                                                  check=at_least(1)))
-    lattice: str = field(
-        default="uniform",
-        metadata=option("uniform: one hexagonal packing, masses m ~ rho(y); equal masses: mapped (same count "
-                        "per row, spacing dy ~ 1/rho) or isotropic (count per row from the local density)",
-                        choices=("uniform",) + strat.LATTICES),
-    )
-    refinements: int = field(
-        default=20, metadata=option("passes that refine the row pressures to the discrete hydrostatic equilibrium "
-                                    "of the unperturbed rows (see _stratified.py); 0: the hydrostatic integral of "
-                                    "the SPH density", check=at_least(0)))
-    wall_radii: float = field(
-        default=3.0, metadata=option("thickness of each wall layer in interaction radii (kernel support x h)",
-                                     check=at_least(2.0)))
+class SceneConfig(Table):
+    resolution: int = option(64, "particles per unit length in the light (lower) gas", unit="1/length",
+                             check=at_least(8))
+    width: float = option(0.5, "period in x", unit="length", check=positive)
+    height: float = option(1.0, "height of the gas column", unit="length", check=positive)
+    interface: float = option(0.5, "height y_i of the interface", unit="length",
+                              check=positive)
+    density_bottom: float = option(1.0, "rho_1, the light gas below", check=positive)
+    density_top: float = option(2.0, "rho_2, the heavy gas above", check=positive)
+    pressure: float = option(2.5, "P_i, the pressure at the interface", check=positive)
+    interface_width: float = option(0.025, "Delta of the Fermi profile rho_1 + (rho_2 - rho_1) / "
+                                    "(1 + exp(-(y - y_i)/Delta)); 0: a sharp step", unit="length", check=at_least(0.0))
+    perturbation: float = option(0.025, "amplitude A of the seed v_y", unit="length/time")
+    seed: str = option("athena", "athena: v_y = A (1 + cos k(x - width/2)) (1 + cos 3 pi (y - y_i)) / 4 "
+                       "(|y - y_i| < 1/3); eigenmode: the divergence-free sharp-interface mode, "
+                       "v = A exp(-k |y - y_i|) "
+                       "(sign(y - y_i) sin, cos)(k (x - width/2))", choices=("athena", "eigenmode"))
+    modes: int = option(1, "wavelengths of the seed across the width: k = 2 pi modes / width",
+                        check=at_least(1))
+    lattice: str = option("uniform", "uniform: one hexagonal packing, masses m ~ rho(y); equal masses: mapped (same "
+                          "count per row, spacing dy ~ 1/rho) or isotropic (count per row from the local density)",
+                          choices=("uniform",) + strat.LATTICES)
+    refinements: int = option(20, "passes that refine the row pressures to the discrete hydrostatic equilibrium "
+                              "of the unperturbed rows (see _stratified.py); 0: the hydrostatic integral of "
+                              "the SPH density", check=at_least(0))
+    wall_radii: float = option(3.0, "thickness of each wall layer in interaction radii (kernel support x h)",
+                               check=at_least(2.0))
 
 
 def profile(s: SceneConfig, g0: float):
@@ -138,9 +128,7 @@ def seed_velocity(s: SceneConfig, positions: np.ndarray) -> np.ndarray:
     return np.stack([np.zeros_like(vy), vy], axis=1)
 
 
-def build(config):
-    from ..scene import Scene, smoothing_lengths, solver_options
-    from ..simulation import InitialConditions
+def build(config) -> Scene:
 
     s = config.scene
     if not s.interface < s.height:
@@ -174,10 +162,9 @@ def build(config):
     count = len(y)
     domain = strat.column_domain(column, s.width, 2, margin=max(walls))
     gamma = config.eos.gamma
-    options = solver_options(config)
     guess = InitialConditions(column.positions, np.zeros((count, 2)), masses, pressure(y) / density(y) ** gamma,
-                              smoothing_lengths(config, masses, density(y), 2), domain, column.frozen)
-    eq = strat.hydrostatic_equilibrium(guess, column, options, config.run.device, g0, s.interface, s.pressure,
+                              smoothing_lengths(config.smoothing, masses, density(y), 2), domain, column.frozen)
+    eq = strat.hydrostatic_equilibrium(guess, column, config, g0, s.interface, s.pressure,
                                        gamma, s.refinements)
     strat.check_width(eq, s.width, kernel.support)
     if not np.all(eq.row_pressure > 0.0):
@@ -201,4 +188,4 @@ def build(config):
         "initial_sph_density": eq.density,
         "equilibrium_residuals": eq.residuals,
     }
-    return Scene(config, initial, options, DESCRIPTION, info=info)
+    return Scene(initial, info=info)

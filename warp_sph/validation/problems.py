@@ -13,6 +13,9 @@ for the figures of the highest resolution that finished)::
 that hits a non-finite state (or a collapsed time step) is kept with ``finite = False``, the
 message in ``failure`` and NaN metrics. All runs use ``Simulation.from_config`` with dotted
 overrides and write no output files.
+
+Each problem runs a config file ``<configs_dir>/<problem>.toml``: the package ships no configs, so the
+caller names the directory (validation/validate.py and the tests pass the repository's ``configs/``).
 """
 
 from __future__ import annotations
@@ -60,7 +63,6 @@ from .metrics import (
     threshold_radius,
 )
 
-CONFIGS_DIR = Path(__file__).resolve().parent.parent.parent / "configs"
 RIEMANN_PROBLEMS = ("sod", "toro_1", "toro_2", "toro_3", "toro_4", "toro_5")
 RIEMANN_WINDOW = (0.1, 0.9)
 
@@ -103,17 +105,19 @@ def _settings(key: str, quick: bool) -> dict:
 
 
 def _config_path(name: str, configs_dir) -> Path:
-    path = Path(configs_dir or CONFIGS_DIR) / f"{name}.toml"
+    if configs_dir is None:
+        raise ValueError(f"validation problem {name!r}: pass configs_dir, the directory of its config file "
+                         f"{name}.toml (the repository's configs/)")
+    path = Path(configs_dir) / f"{name}.toml"
     if not path.is_file():
         raise FileNotFoundError(f"validation config {path} not found")
     return path
 
 
 def _display_path(path: Path) -> str:
-    try:
-        return str(Path(path).resolve().relative_to(CONFIGS_DIR.parent))
-    except ValueError:
-        return str(path)
+    """The config as the report names it: its directory and file name (configs/sod.toml)."""
+    path = Path(path)
+    return f"{path.parent.name}/{path.name}"
 
 
 def _log(log, message: str):
@@ -239,7 +243,7 @@ def validate_riemann(problem: str = "sod", resolutions=None, device=None, quick:
         if record["finite"]:
             x = sim.get("position")[:, 0]
             rho, u, p = sim.get("density"), sim.get("velocity")[:, 0], sim.get("pressure")
-            live = ~sim.get("frozen").astype(bool) if sim.layout.frozen else np.ones(len(x), bool)
+            live = ~sim.get("frozen").astype(bool) if sim.layout.has("frozen") else np.ones(len(x), bool)
             window = live & (x >= RIEMANN_WINDOW[0]) & (x <= RIEMANN_WINDOW[1])
             rho_e, u_e, p_e = sim.scene.exact_solution.sample(x, sim.time)
             record.update(
@@ -295,7 +299,7 @@ def validate_sedov(dimension: int = 3, resolutions=None, device=None, quick: boo
         t_stop = _t_end(config, overrides)
         sim, record = _run(config, overrides, device, [t_stop])
         s = sim.scene.config.scene
-        gamma = sim.options.gamma
+        gamma = sim.gamma
         exact = SedovSolution(dimension, gamma, energy=s.energy, density=s.density)
         big_r = exact.shock_radius(t_stop)
         compression = (gamma + 1.0) / (gamma - 1.0)
@@ -370,7 +374,7 @@ def validate_noh(resolutions=None, device=None, quick: bool = False, configs_dir
         sim, record = _run(config, overrides, device, [t_stop_default])
         s = sim.scene.config.scene
         d = s.dimension
-        gamma = sim.options.gamma
+        gamma = sim.gamma
         big_r = noh_shock_speed(gamma) * t_stop_default
         rho_post = float(noh_solution(np.array([big_r * (1 - 1e-9)]), t_stop_default, d, gamma)[0][0])
         rho_pre = float(noh_solution(np.array([big_r * (1 + 1e-9)]), t_stop_default, d, gamma)[0][0])

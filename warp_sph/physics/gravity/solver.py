@@ -1,0 +1,59 @@
+"""The gravity dispatcher: the one module that knows both solvers (direct.py and tree.py).
+
+The PhysicsSpec's gravity key picks the generated kernels (external field kind, self-gravity on/off,
+softening kind, method); method = "tree" compiles nothing of the direct sum and method = "direct"
+nothing of the tree.
+"""
+
+import warp as wp
+
+from ...precision import scalar_type, vector_type
+from .direct import gravity_kernel
+from .shared import GravityConfig, GravitySpec, gravity_parameters_type, gravity_time_step_kernel
+from .tree import TreeGravity
+
+
+class GravitySolver:
+    """Holds the runtime parameters and launches the gravity sweep and its time-step reduction.
+
+    method = "tree" builds a `TreeGravity` (its kernels and arrays, sized for `particle_count`);
+    the direct kernel is then never generated, and with method = "direct" nothing of the tree is.
+    """
+
+    def __init__(self, table: GravityConfig, key: GravitySpec, dimension: int, precision: str, device,
+                 particle_count: int):
+        self.table = table
+        self.key = key
+        self.device = device
+        self.dimension = dimension
+        scalar = scalar_type(precision)
+        vec = vector_type(dimension, precision)
+        params = gravity_parameters_type(dimension, precision)()
+        params.G = scalar(table.G)
+        params.softening = scalar(table.softening)
+        params.g = vec(*table.g) if key.external == "uniform" else vec()
+        params.point_mass = scalar(table.point_mass)
+        params.point_position = vec(*table.point_position) if key.external == "point_mass" else vec()
+        self.params = params
+        self.tree = None
+        self._kernel = None
+        if key.self_gravity and key.method == "tree":
+            self.tree = TreeGravity(dimension, precision, particle_count, device, key.softening_kind, key.external,
+                                    table.opening_angle, table.softening)
+        else:
+            self._kernel = gravity_kernel(dimension, precision, key.external, key.self_gravity, key.softening_kind)
+        self._time_step = gravity_time_step_kernel(precision, dimension)
+
+    def apply(self, state) -> None:
+        """Add the gravitational acceleration to `state.acceleration` and store the potentials."""
+        if self.tree is not None:
+            self.tree.apply(self.params, state)
+            return
+        wp.launch(self._kernel, dim=state.particle_count,
+                  inputs=[self.params, state.particle_count, state.position, state.mass],
+                  outputs=[state.acceleration, state.gravity_potential, state.gravity_energy], device=self.device)
+
+    def reduce_time_step(self, state, candidate) -> None:
+        wp.launch(self._time_step, dim=state.particle_count,
+                  inputs=[state.acceleration, float(self.table.softening), float(self.table.dt_factor)],
+                  outputs=[candidate], device=self.device)
