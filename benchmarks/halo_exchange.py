@@ -16,7 +16,6 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from warp_sph.parallel import (  # noqa: E402
     HaloExchanger,
@@ -26,7 +25,7 @@ from warp_sph.parallel import (  # noqa: E402
     migrate,
     world,
 )
-from warp_sph.space import Domain  # noqa: E402
+from warp_sph.initial_conditions import Domain  # noqa: E402
 
 
 def timed(comm, repeat, fn):

@@ -18,18 +18,19 @@ LAYERS = {
     "warp_sph.analysis": 0, "warp_sph.io": 0, "warp_sph.progress": 0,
     # numerical building blocks
     "warp_sph.space": 1, "warp_sph.smoothing": 1, "warp_sph.neighbors": 1, "warp_sph.physics.terms": 1,
+    "warp_sph.analysis.render": 1,  # SPH interpolation onto pixels uses the smoothing kernels
     # terms: each owns its config table, parameters, fields and wp.funcs
     "warp_sph.physics.eos": 2, "warp_sph.physics.viscosity": 2, "warp_sph.physics.conductivity": 2,
     "warp_sph.physics.smoothing_length": 2, "warp_sph.physics.gravity": 2,
     # the engine: state, the translation, the sweeps, the integrator
-    "warp_sph.state": 3, "warp_sph.physics": 3, "warp_sph.integrators": 3, "warp_sph.diagnostics": 3,
+    "warp_sph.state": 3, "warp_sph.physics": 3, "warp_sph.parallel": 3, "warp_sph.integrators": 3, "warp_sph.diagnostics": 3,
     "warp_sph.engine": 4,
     # scenes make particles (they may evaluate the engine, never the reverse)
     "warp_sph.scenes": 5,
     # the one place where config meets the scene registry
     "warp_sph.config": 6,
     "warp_sph.simulation": 7,
-    "warp_sph.checkpoint": 8, "warp_sph.runner": 8, "warp_sph.config_reference": 8, "warp_sph.plot": 8,
+    "warp_sph.checkpoint": 8, "warp_sph.runner": 8, "warp_sph.config_reference": 8, "warp_sph.plot": 8, "warp_sph.run_series": 8,
     "warp_sph.validation": 8,
     "warp_sph.cli": 9, "warp_sph.__main__": 9, "warp_sph": 9,
 }

@@ -18,6 +18,7 @@ from .initial_conditions import Domain, InitialConditions, Scene  # noqa: E402
 from .physics.gravity import GravityConfig  # noqa: E402
 from .physics.viscosity import ViscosityConfig  # noqa: E402
 from .scenes import build_scene  # noqa: E402
+from .run_series import read_run  # noqa: E402
 from .simulation import NonFiniteStateError, Simulation  # noqa: E402
 
 __all__ = [
@@ -33,4 +34,5 @@ __all__ = [
     "__version__",
     "build_scene",
     "load_config",
+    "read_run",
 ]

@@ -52,7 +52,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from .io.read import RunReadError, RunSeries, Snapshot, read_run
+from .run_series import RunReadError, RunSeries, Snapshot, read_run
 from .io.run_directory import PLOT_DIR
 
 __all__ = [

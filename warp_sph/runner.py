@@ -167,7 +167,7 @@ def run_config(
             "particle_count": sim.state.particle_count,
             "integrator": sim.integrator.scheme,
             "compiled_terms": sim.spec.compiled_terms,
-            # The box, for readers of the run (warp_sph.io.read_run, the maps of `warp-sph plot`).
+            # The box, for readers of the run (warp_sph.read_run, the maps of `warp-sph plot`).
             "domain": domain_record(scene.initial_conditions.domain),
         }
         run_dir.write_metadata(metadata)
@@ -302,6 +302,6 @@ def _open_resume(config: Config, resume, output_directory, write_output: bool, o
 
 
 def domain_record(domain) -> dict:
-    """The simulation box as metadata.json holds it (read back by warp_sph.io.read_run)."""
+    """The simulation box as metadata.json holds it (read back by warp_sph.read_run)."""
     return {"lower": [float(v) for v in domain.lower], "upper": [float(v) for v in domain.upper],
             "periodic": [bool(v) for v in domain.periodic]}

@@ -32,7 +32,7 @@ from warp_sph.analysis.sedov import SedovSolution  # noqa: E402
 from warp_sph.analysis.self_gravity import LaneEmden1  # noqa: E402
 from warp_sph.cli import main  # noqa: E402
 from warp_sph.config import load_config  # noqa: E402
-from warp_sph.io import read_run  # noqa: E402
+from warp_sph import read_run  # noqa: E402
 from warp_sph.io.run_directory import RunDirectory  # noqa: E402
 from warp_sph.io.vtk import read_snapshot  # noqa: E402
 from warp_sph.plot import (  # noqa: E402
@@ -47,7 +47,7 @@ from warp_sph.plot import (  # noqa: E402
     radial_profiles,
 )
 from warp_sph.runner import domain_record  # noqa: E402
-from warp_sph.scene import build_scene  # noqa: E402
+from warp_sph.scenes import build_scene  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[2]
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"

@@ -1,6 +1,3 @@
-"""Writers for particle snapshots (VTK .vtp), time series (.pvd) and the run directory; `read_run`
-reads a run directory back as a time series."""
-
-from .read import RunReadError, RunSeries, Snapshot, read_run
-
-__all__ = ["RunReadError", "RunSeries", "Snapshot", "read_run"]
+"""Writers for particle snapshots (VTK .vtp, .pvtp pieces), time series (.pvd) and the run directory.
+Reading a whole run back as a time series is `warp_sph.read_run` (run_series.py): it needs the config
+and scene layers, which sit above these writers."""

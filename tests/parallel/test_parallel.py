@@ -17,7 +17,7 @@ from warp_sph.parallel import RecordLayout, SerialComm, build_decomposition, bui
 from warp_sph.parallel.decomposition import CellGrid
 from warp_sph.parallel.records import pack
 from warp_sph.parallel.sfc import hilbert_keys, morton_keys
-from warp_sph.space import Domain
+from warp_sph.initial_conditions import Domain
 
 
 @pytest.mark.parametrize("dimension,bits", [(2, 1), (2, 3), (2, 5), (3, 1), (3, 2), (3, 4)])
@@ -136,7 +136,7 @@ def test_pvtp_lists_pieces_and_vtk_reads_every_particle(tmp_path):
 
 
 def test_mpi_cases_reference_pairs_equal_the_package_brute_force():
-    """tests/mpi_cases.py checks halos against integer pair codes; they are exactly
+    """tests/parallel/mpi_cases.py checks halos against integer pair codes; they are exactly
     warp_sph.neighbors.brute_force_pairs on a periodic and an open box."""
     from mpi_cases import reference_pairs
 

@@ -1,6 +1,6 @@
 """Read a whole run directory back as a time series.
 
-    from warp_sph.io import read_run
+    from warp_sph import read_run
 
     run = read_run("runs/kelvin_helmholtz")
     run.times                          # array of the snapshot times (the .pvd's timesteps)
@@ -112,7 +112,7 @@ class RunSeries(Sequence):
             yield self._read(i)
 
     def _read(self, index: int) -> Snapshot:
-        from .vtk import read_snapshot
+        from .io.vtk import read_snapshot
 
         time, path = self._entries[index]
         positions, data, file_time = read_snapshot(path)
@@ -142,7 +142,7 @@ class RunSeries(Sequence):
     @functools.cached_property
     def domain(self):
         """The simulation box (:class:`warp_sph.space.Domain`), or None if it cannot be found out."""
-        from ..space import Domain
+        from .initial_conditions import Domain
 
         recorded = self.metadata.get("domain")
         if isinstance(recorded, dict):
@@ -154,7 +154,7 @@ class RunSeries(Sequence):
         if self.config is None:
             return None
         try:  # a run written before metadata.json recorded the box: set the scene up again
-            from ..scene import build_scene
+            from .scenes import build_scene
 
             return build_scene(self.config).initial_conditions.domain
         except Exception:  # noqa: BLE001 - a scene that no longer builds leaves the box unknown
@@ -166,7 +166,7 @@ class RunSeries(Sequence):
         recorded = self.metadata.get("domain")
         if isinstance(recorded, dict) and isinstance(recorded.get("lower"), list) and recorded["lower"]:
             return len(recorded["lower"])
-        from .vtk import read_snapshot
+        from .io.vtk import read_snapshot
 
         positions, _, _ = read_snapshot(self._entries[0][1])
         if positions.shape[0] == 0:
@@ -198,7 +198,7 @@ def read_run(run_dir: str | os.PathLike) -> RunSeries:
     that lists no snapshot or a missing file. A config.toml that no longer loads is not an error:
     ``config`` is None and ``config_error`` says why.
     """
-    from .pvd import PvdCollection
+    from .io.pvd import PvdCollection
 
     path = Path(run_dir)
     if path.is_file() and path.suffix == ".pvd":
@@ -227,8 +227,8 @@ def read_run(run_dir: str | os.PathLike) -> RunSeries:
     config, config_error = None, None
     config_path = path / "config.toml"
     if config_path.is_file():
-        from ..config import load_config
-        from ..schema import ConfigError
+        from .config import load_config
+        from .schema import ConfigError
 
         try:
             config = load_config(config_path)

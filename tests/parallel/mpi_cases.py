@@ -1,12 +1,12 @@
-"""Cases of the parallel layer run on several MPI ranks (tests/test_parallel_mpi.py starts them):
-`mpiexec -n P python tests/mpi_cases.py OUT.json [CASE ...]`; without mpiexec they run on one rank.
+"""Cases of the parallel layer run on several MPI ranks (tests/parallel/test_parallel_mpi.py starts them):
+`mpiexec -n P python tests/parallel/mpi_cases.py OUT.json [CASE ...]`; without mpiexec they run on one rank.
 
 Each case returns this rank's failures (strings); the harness gathers them, so a case fails on
 every rank alike and rank 0 writes {case: [failures]} to OUT.json. Every rank generates the same
 global particle set from a seed and keeps a non-spatial share of it (id mod P), so the reference
 (O(N^2) neighbour pairs, field values by particle_id) is known everywhere without communication.
 The reference pair search is warp_sph.neighbors.brute_force_pairs's, vectorised to integer codes
-(tests/test_parallel.py checks that the two agree).
+(tests/parallel/test_parallel.py checks that the two agree).
 """
 
 from __future__ import annotations
@@ -20,8 +20,6 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-
 from warp_sph.parallel import (  # noqa: E402
     HaloExchanger,
     build_decomposition,
@@ -31,7 +29,7 @@ from warp_sph.parallel import (  # noqa: E402
     migrate,
     world,
 )
-from warp_sph.space import Domain  # noqa: E402
+from warp_sph.initial_conditions import Domain  # noqa: E402
 
 LENGTHS = (1.0, 0.8, 0.6)
 COUNTS = {1: 300, 2: 600, 3: 800}

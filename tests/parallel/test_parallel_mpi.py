@@ -1,7 +1,7 @@
 """The parallel layer on 1, 2 and 4 MPI ranks (CPU): halos and migration against an O(N^2)
 neighbour list in 1D/2D/3D (periodic, open, mixed axes, particles hugging periodic faces), domains
 that are or become empty, rebalancing, cost weights, the device halo exchange, the collectives and
-parallel snapshots read back with VTK. The cases live in tests/mpi_cases.py; each rank count is one
+parallel snapshots read back with VTK. The cases live in tests/parallel/mpi_cases.py; each rank count is one
 `mpiexec` launch (one plain process for 1 rank: the serial stand-in communicator)."""
 
 import json
@@ -13,7 +13,7 @@ import pytest
 from conftest import REPO
 from mpi_launch import launch_environment, mpiexec
 
-CASES = REPO / "tests" / "mpi_cases.py"
+CASES = Path(__file__).resolve().parent / "mpi_cases.py"
 NAMES = ["collectives", "halo_pairs", "morton_curve", "periodic_wrap", "empty_domains", "rebalance", "cost_weights",
          "device_exchange", "parallel_snapshot"]
 
@@ -63,7 +63,7 @@ def test_an_error_on_one_rank_stops_every_rank():
     launcher = mpiexec()
     if launcher is None:
         pytest.skip("no mpiexec: pip install -e \".[test]\" brings the mpich wheel")
-    command = [launcher, "-n", "2", sys.executable, str(REPO / "tests" / "mpi_abort.py")]
+    command = [launcher, "-n", "2", sys.executable, str(Path(__file__).resolve().parent / "mpi_abort.py")]
     try:
         result = subprocess.run(command, capture_output=True, text=True, timeout=60, cwd=REPO,
                                 env=launch_environment(2))

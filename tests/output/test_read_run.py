@@ -1,4 +1,4 @@
-"""`warp_sph.io.read_run`: a run directory as a time series (every snapshot with its time, the
+"""`warp_sph.read_run`: a run directory as a time series (every snapshot with its time, the
 fields, the box), where `pyvista.read` on the .pvd gives the first time step only."""
 
 from __future__ import annotations
@@ -13,11 +13,11 @@ import numpy as np
 import pytest
 
 from warp_sph.cli import main
-from warp_sph.io import RunReadError, read_run
+from warp_sph.run_series import RunReadError, read_run
 from warp_sph.io.vtk import read_snapshot
-from warp_sph.space import Domain
+from warp_sph.initial_conditions import Domain
 
-REPO = Path(__file__).resolve().parent.parent
+REPO = Path(__file__).resolve().parents[2]
 
 
 def run_cli(*argv: str) -> None:
@@ -102,7 +102,7 @@ def test_2d_run_and_the_box(kh_run, tmp_path):
     rebuilt = read_run(old)
     assert rebuilt.domain == run.domain and rebuilt.dimension == 2
     # Without a usable config there is no box, but the snapshots still read.
-    (old / "config.toml").write_text("[scene]\ntype = 'no_such_scene'\n")
+    (old / "config.toml").write_text("[scene]\ntype = 'no_such_scene'\n[time]\nt_end = 1.0\n")
     broken = read_run(old)
     assert broken.config is None and "scene.type" in broken.config_error and broken.domain is None
     assert len(broken) == len(run) and broken[-1].time == run[-1].time

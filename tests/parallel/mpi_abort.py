@@ -1,11 +1,7 @@
 """An uncaught error on the last rank while the others wait in a collective: with
 install_abort_on_exception every rank stops (MPI_Abort) instead of waiting for ever.
-Run by tests/test_parallel_mpi.py as `mpiexec -n P python tests/mpi_abort.py`."""
+Run by tests/parallel/test_parallel_mpi.py as `mpiexec -n P python tests/parallel/mpi_abort.py`."""
 
-import sys
-from pathlib import Path
-
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from warp_sph.parallel import install_abort_on_exception, world  # noqa: E402
 
