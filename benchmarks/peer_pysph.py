@@ -1,7 +1,7 @@
 """Peer comparison with PySPH on PySPH's own Sod shock tube: both codes timed and scored in one run.
 
     python benchmarks/peer_pysph.py [--quick] [--pysph-venv DIR] [--schemes mpm,gsph,...] [--nl 640,1280]
-                                    [--window -0.4,0.4] [--repeats R] [--repeat-below S]
+                                    [--window=-0.4,0.4] [--repeats R] [--repeat-below S]
                                     [--device cpu] [--out DIR]
 
 The set-up is PySPH's example `pysph/examples/gas_dynamics/sod_shocktube.py` (PySPH 1.0b2), run as
@@ -23,17 +23,21 @@ beyond the ends (the distance a signal travels by t_end) and frozen buffers, whi
 under "N sim". Nothing from the ends reaches the scoring window in either code.
 
 PySPH's schemes, as the example builds them (`--schemes` picks; names are the example's):
-  adke    ADKEScheme (Sigalotti et al. 2006 adaptive density kernel estimation), alpha = 1, beta = 1,
-          k = 0.3, eps = 0.5, g1 = 0.2, g2 = 0.4; Gaussian kernel, PEC integrator (the example's default)
-  mpm     GasDScheme (Price's "MPM" adaptive h with grad-h terms, Morris-Monaghan switches on alpha1
-          and alpha2 conductivity), alpha1 = 1, alpha2 = 0.1, beta = 2, kernel_factor = h/dx = 1.2;
-          Gaussian kernel, PEC integrator
+  adke    ADKEScheme (adaptive density kernel estimation, Sigalotti et al. 2006), alpha = 1, beta = 1,
+          k = 0.3, eps = 0.5, heat conduction g1 = 0.2, g2 = 0.4; Gaussian kernel, PEC integrator
+          (the example's default scheme)
+  mpm     GasDScheme, "MPM" (adaptive h with grad-h terms, time-dependent viscosity alpha1 and
+          conductivity alpha2 of Morris & Monaghan / Price), alpha1 = 1, alpha2 = 0.1, beta = 2, both
+          switches on, kernel_factor = h/dx = 1.2; Gaussian kernel, PEC integrator
   gsph    GSPHScheme (Inutsuka 2002 Godunov SPH), exact Riemann solver (rsolver = 2), interpolation 1,
           monotonicity 1, hybrid with blend_alpha = 2, g1 = 0.2, g2 = 0.4; Gaussian kernel, Euler
-  crk     CRKSPHScheme (Frontiere, Raskin & Owen 2017), cl = 3
-  psph    PSPHScheme (Hopkins 2013 pressure-energy SPH, with Cullen-Dehnen switch), hfact = 1.2
-  tsph    TSPHScheme (traditional SPH with grad-h, Cullen-Dehnen switch), hfact = 1.2
-  magma2  MAGMA2Scheme (Rosswog 2020), ndes = 7
+  crk     CRKSPHScheme (Frontiere, Raskin & Owen 2017), cl = 3, cq = 1; quintic spline, CRKSPH integrator
+  psph    PSPHScheme (pressure-energy SPH, Hopkins 2013, Cullen-Dehnen switch as modified in Hopkins
+          2015 App. F2), hfact = 1.2; Gaussian kernel, PEC integrator
+  tsph    TSPHScheme (density-energy SPH with grad-h and a Balsara switch, Hopkins 2015 App. F1),
+          hfact = 1.2; Gaussian kernel, PEC integrator
+  magma2  MAGMA2Scheme (Rosswog 2020: matrix-inversion gradients, reconstruction in the dissipation,
+          entropy-based trigger), ndes = 7; Wendland C6, TVD RK2 with recycled accelerations
 The full parameter set of each run (the scheme object's attributes, kernel, integrator) is written
 to DIR/results.json by the runner.
 
@@ -63,19 +67,22 @@ PySPH itself is not a dependency of warp_sph. The script creates (or reuses, if 
 PySPH 1.0b2) a throwaway venv, default /tmp/pysph_venv, and runs PySPH only in subprocesses of it,
 with HOME pointed into the venv so PySPH's compiled-extension cache (~/.pysph) stays there too.
 The install: `pip install "numpy>=2,<3" "Cython>=0.20,<4" "setuptools>=42" wheel mako cyarray
-"compyle>=0.8" pytools Beaker` and then `pip install --no-build-isolation pysph==1.0b2` (an sdist; the
-Cython build takes about 4 minutes on a 2-core CPU, the dependencies 1 minute). No pin below the
-current releases was needed: PySPH 1.0b2 built and ran with Python 3.11.7, numpy 2.4.6, Cython 3.3.2,
-compyle 0.9.1, cyarray 1.2, mako 1.4.3, pytools 2026.1.1, Beaker 1.14.1, setuptools 65.5.0 (the
-versions installed are written to results.json). `--no-build-isolation` because pip's isolated build
-of the sdist failed here while installing the build requirements (cyarray is an sdist too); building
-against the venv's own packages avoids the second from-source build. Without a connection to PyPI
-the script stops with a message saying so (exit code 2); an existing venv with PySPH works offline.
+"compyle>=0.8" pytools Beaker` and then `pip install --no-build-isolation pysph==1.0b2` (an sdist:
+generated C++ from Cython, about 4 minutes to compile on the 2-core CPU; the dependencies, cyarray
+and compyle from source too, 1 minute). Nothing had to be pinned or patched: PySPH 1.0b2 (May 2025,
+the current release) built and ran with Python 3.11.7, numpy 2.4.6, Cython 3.3.2, compyle 0.9.1,
+cyarray 1.2, mako 1.4.3, pytools 2026.1.1, Beaker 1.14.1, setuptools 65.5.0 (the versions installed
+are written to results.json); a plain `pip install pysph==1.0b2` with build isolation builds the
+same (tested: 5.6 minutes). The caps (numpy < 3, Cython < 4) only keep a future major release from
+breaking the build; `--no-build-isolation` builds against exactly the numpy and Cython that the venv
+runs with and compiles cyarray once instead of twice. Without a connection to PyPI the script stops
+with a message saying so (exit code 2); an existing venv with PySPH works offline.
 
-Cost on the 2-core development CPU (shared): creating the venv about 5 minutes, once; --quick (mpm,
-gsph at nl = 640, warp_sph's three variants) about 2 minutes with a warm PySPH cache (+20 s of Cython
-compilation per PySPH scheme on the first run); the full run (7 schemes, nl = 640 and 1280) about
-10-12 minutes with a warm cache.
+Cost on the 2-core development CPU (shared with other jobs): creating the venv about 5.5 minutes,
+once; --quick (mpm, tsph and magma2 at nl = 640, warp_sph's three variants) 2.3 minutes with
+PySPH's extension cache filled, 4 minutes with it empty (PySPH compiles 16-38 s per scheme on its
+first run; the cache lives in the venv); the full run (7 schemes, nl = 640 and 1280) 12 minutes with
+an empty cache, of which crk's time stepping alone is 3 minutes.
 
 Writes DIR/results.json (every row, set-up, versions), DIR/results.md (the table), DIR/<code>_<scheme>_<N>.npz
 (final x, rho, v, p of every run) and DIR/profiles_N<N>.png (rho, v, p; skipped without matplotlib),
@@ -106,7 +113,7 @@ PYSPH_VERSION = "1.0b2"
 BUILD_REQUIREMENTS = ["numpy>=2,<3", "Cython>=0.20,<4", "setuptools>=42", "wheel", "mako", "cyarray",
                       "compyle>=0.8", "pytools", "Beaker"]
 PYSPH_SCHEMES = ("adke", "mpm", "gsph", "crk", "psph", "tsph", "magma2")
-QUICK_SCHEMES = ("mpm", "gsph")
+QUICK_SCHEMES = ("mpm", "tsph", "magma2")  # the three lowest L1(rho) of the full run at N = 720
 WARP_VARIANTS = (("default", []), ("preset=balanced", ["preset=balanced"]), ("preset=accurate", ["preset=accurate"]))
 WARP_CONFIG = ROOT / "configs" / "sod.toml"
 WARMUP_STEPS = 30
@@ -125,9 +132,9 @@ app = SodShockTube(fname="sod_" + scheme)
 t0 = time.perf_counter()
 app.setup(["--scheme", scheme, "--nl", nl, "--no-openmp", "-d", out + "_pysph_output", "--disable-output",
            "-q", "--logfile", ""])
-t1 = time.perf_counter()
+t1, c1 = time.perf_counter(), time.process_time()
 app.solver.solve(False)
-t2 = time.perf_counter()
+t2, c2 = time.perf_counter(), time.process_time()
 pa = [a for a in app.particles if a.name == "fluid"][0]
 n = pa.get_number_of_particles(real=True)
 fields = {k: np.asarray(pa.get(k))[:n].copy() for k in ("x", "rho", "u", "p", "e", "h", "m", "tag")}
@@ -143,7 +150,8 @@ from compyle.config import get_config
 solver = app.solver
 meta = dict(
     pysph_version=pysph.__version__, scheme=scheme, nl=int(float(nl)), particles=int(real.sum()),
-    setup_s=t1 - t0, solve_s=t2 - t1, steps=int(solver.count), t=float(solver.t), dt=float(solver.dt),
+    setup_s=t1 - t0, solve_s=t2 - t1, solve_cpu_s=c2 - c1, steps=int(solver.count), t=float(solver.t),
+    dt=float(solver.dt),
     adaptive_timestep=bool(solver.adaptive_timestep), openmp=bool(get_config().use_openmp),
     kernel=type(solver.kernel).__name__, integrator=type(solver.integrator).__name__,
     steppers={k: type(v).__name__ for k, v in solver.integrator.steppers.items()},
@@ -290,17 +298,18 @@ def run_warp(overrides: list[str], t_end: float, device: str, repeats: int, repe
     wp.synchronize()
     first_s = time.perf_counter() - t0
     del warm
-    walls, first = [], None
+    walls, cpus, first = [], [], None
     while not walls or (len(walls) < repeats and walls[0] < repeat_below):
         sim = Simulation.from_config(WARP_CONFIG, overrides=overrides, device=device)
         if first is None:
             x_start = sim.get("position")[:, 0]
             in_tube = int(np.count_nonzero((x_start >= tube[0]) & (x_start <= tube[1])))
         wp.synchronize()
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         finished = sim.run(t_end)
         wp.synchronize()
         walls.append(time.perf_counter() - t0)
+        cpus.append(time.process_time() - c0)
         if finished is False:
             raise RuntimeError(f"warp_sph stopped before t_end = {t_end}")
         if first is None:
@@ -314,6 +323,7 @@ def run_warp(overrides: list[str], t_end: float, device: str, repeats: int, repe
     fields = {"x": x[live], "rho": sim.get("density")[live], "v": sim.get("velocity")[:, 0][live],
               "p": sim.get("pressure")[live]}
     return {"N": in_tube, "steps": int(sim.step_count), "wall_s": float(np.median(walls)), "walls": walls,
+            "cpu_s": float(np.median(cpus)),
             "first_s": first_s, "particles_simulated": len(x), "fields": fields, "scheme_keys": describe_warp(sim)}
 
 
@@ -339,21 +349,25 @@ def git_revision() -> str:
 
 
 def markdown(rows: list[dict], header: list[str], window, repeats: int, repeat_below: float) -> str:
-    lines = header + ["", ("| code | scheme | N | N sim | steps | wall s | L1 rho | L1 v | L1 p | "
-                           "L1 rho / PySPH best | wall / PySPH best | first run s |"),
-                      "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
+    lines = header + ["", ("| code | scheme | N | N sim | steps | wall s | cpu s | L1 rho | L1 v | L1 p | "
+                           "L1 rho / PySPH best | wall / PySPH best | cpu / PySPH best | first run s |"),
+                      "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
     for r in rows:
         if r.get("status") != "ok":
             last = (r.get("message", "").strip().splitlines() or [""])[-1][:200].replace("|", "/")
-            lines.append(f"| {r['code']} | {r['scheme']} | {r['N']} | | | FAILED | {last} | | | | | |")
+            lines.append(f"| {r['code']} | {r['scheme']} | {r['N']} | | | FAILED | {last} | | | | | | | |")
             continue
         lines.append(f"| {r['code']} | {r['scheme']} | {r['N']} | {r['particles_simulated']} | {r['steps']} | "
-                     f"{r['wall_s']:.3g} | {r['l1_rho']:.4g} | {r['l1_v']:.4g} | {r['l1_p']:.4g} | "
+                     f"{r['wall_s']:.3g} | {r['cpu_s']:.3g} | {r['l1_rho']:.4g} | {r['l1_v']:.4g} | "
+                     f"{r['l1_p']:.4g} | "
                      f"{r.get('rho_ratio', math.nan):.2f} | {r.get('wall_ratio', math.nan):.2f} | "
+                     f"{r.get('cpu_ratio', math.nan):.2f} | "
                      f"{r['first_s']:.3g} |")
     lines += ["", (f"L1: unnormalised mean over the particles with {window[0]:g} <= x <= {window[1]:g} at "
                    "t_end; ratios against the PySPH scheme with the lowest L1 rho at the same N. wall s: the time "
-                   f"stepping only (median of {repeats} runs where the first took under {repeat_below:g} s); "
+                   f"stepping only (median of {repeats} runs where the first took under {repeat_below:g} s); cpu s: "
+                   "the process CPU time of the same (less sensitive than wall s to other jobs on a shared "
+                   "machine); "
                    "first run s: PySPH's Application.setup() (Cython code generation and compilation, or its "
                    "cache) and warp_sph's construction plus a 30-step warm-up (kernel compilation, or Warp's "
                    "cache). N: particles in the tube at t = 0 (the same lattice in both); N sim: particles "
@@ -381,6 +395,7 @@ def markdown(rows: list[dict], header: list[str], window, repeats: int, repeat_b
 
 
 def plot_profiles(rows, exact, t, window, out: Path, N: int) -> bool:
+    """rho, v, p against x: PySPH's schemes in the top row, warp_sph's variants in the bottom row."""
     try:
         import matplotlib
 
@@ -388,22 +403,25 @@ def plot_profiles(rows, exact, t, window, out: Path, N: int) -> bool:
         import matplotlib.pyplot as plt
     except ImportError:
         return False
-    fig, axes = plt.subplots(1, 3, figsize=(15, 4.2))
+    fig, axes = plt.subplots(2, 3, figsize=(15, 8), sharex=True)
     xe = np.linspace(window[0], window[1], 2001)
     ref = exact.sample(xe, t)
-    for ax, key, e, label in zip(axes, ("rho", "v", "p"), ref, ("density", "velocity", "pressure")):
-        for r in rows:
-            if r.get("status") == "ok" and r["N"] == N:
-                f = r["fields"]
-                order = np.argsort(f["x"])
-                ax.plot(f["x"][order], f[key][order], lw=0.9, label=f"{r['code']} {r['scheme']}")
-        ax.plot(xe, e, "k-", lw=1.2, label="exact")
-        ax.set_xlim(*window)
+    for row_axes, code in zip(axes, ("PySPH", "warp_sph")):
+        for ax, key, e, label in zip(row_axes, ("rho", "v", "p"), ref, ("density", "velocity", "pressure")):
+            ax.plot(xe, e, "k-", lw=1.0, label="exact")
+            for r in rows:
+                if r.get("status") == "ok" and r["N"] == N and r["code"] == code:
+                    f = r["fields"]
+                    order = np.argsort(f["x"])
+                    ax.plot(f["x"][order], f[key][order], lw=0.9, label=f"{r['scheme']} (L1 {r['l1_' + key]:.2g})")
+            ax.set_xlim(*window)
+            ax.set_ylabel(f"{label} ({code})")
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize=6)
+    for ax in axes[1]:
         ax.set_xlabel("x")
-        ax.set_ylabel(label)
-        ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=7)
-    fig.suptitle(f"PySPH's Sod set-up, N = {N}, t = {t:g}", fontsize=10)
+    fig.suptitle(f"PySPH's Sod set-up, N = {N}, t = {t:g} (L1 over {window[0]:g} <= x <= {window[1]:g})",
+                 fontsize=10)
     fig.tight_layout()
     fig.savefig(out / f"profiles_N{N}.png", dpi=110)
     plt.close(fig)
@@ -421,7 +439,7 @@ def main(argv=None) -> int:
                         f"{','.join(PYSPH_SCHEMES)} (default all; --quick: {','.join(QUICK_SCHEMES)})")
     parser.add_argument("--nl", default=None, help="comma-separated particle counts on the left of the diaphragm "
                         "(the example's --nl; default 640,1280, i.e. N = 720 and 1440; --quick: 640)")
-    parser.add_argument("--window", default="-0.4,0.4", help="scoring window xlo,xhi (default -0.4,0.4)")
+    parser.add_argument("--window", default="-0.4,0.4", help="scoring window, --window=xlo,xhi (default -0.4,0.4)")
     parser.add_argument("--repeats", type=int, default=3,
                         help="timed runs of a row shorter than --repeat-below (median kept; default 3)")
     parser.add_argument("--repeat-below", type=float, default=10.0,
@@ -487,6 +505,7 @@ def main(argv=None) -> int:
                     raise RuntimeError(f"stopped at t = {meta['t']}, not tf = {setup['tf']}")
                 row.update(status="ok", N=meta["particles"], particles_simulated=meta["particles"],
                            steps=meta["steps"], wall_s=float(np.median(walls)), walls=walls,
+                           cpu_s=float(np.median([m["solve_cpu_s"] for m in metas])),
                            first_s=meta["setup_s"], fields=meta["fields"],
                            meta={k: v for k, v in meta.items() if k != "fields"})
             except Exception as exc:  # one scheme failing must not lose the comparison
@@ -527,6 +546,7 @@ def main(argv=None) -> int:
                 if r["status"] == "ok":
                     r["rho_ratio"] = r["l1_rho"] / best["l1_rho"]
                     r["wall_ratio"] = r["wall_s"] / best["wall_s"]
+                    r["cpu_ratio"] = r["cpu_s"] / best["cpu_s"]
                     r["best_pysph"] = best["scheme"]
         rows += group
     total = time.perf_counter() - start
@@ -568,7 +588,8 @@ def main(argv=None) -> int:
             verdict = "meets" if r["rho_ratio"] < 1 and r["wall_ratio"] < 1 / 1.1 else "misses"
             print(f"issue 12 target (lower L1 rho than PySPH's best at equal N, and faster): at N = {r['N']} "
                   f"warp_sph {r['scheme']} {verdict} it: L1 rho {accuracy} than PySPH {r['best_pysph']} "
-                  f"(ratio {r['rho_ratio']:.2f}), {speed} (wall ratio {r['wall_ratio']:.2f})")
+                  f"(ratio {r['rho_ratio']:.2f}), {speed} (wall ratio {r['wall_ratio']:.2f}, cpu ratio "
+                  f"{r['cpu_ratio']:.2f})")
     return 0
 
 
