@@ -351,7 +351,7 @@ def git_revision() -> str:
 def markdown(rows: list[dict], header: list[str], window, repeats: int, repeat_below: float) -> str:
     lines = header + ["", ("| code | scheme | N | N sim | steps | wall s | cpu s | L1 rho | L1 v | L1 p | "
                            "L1 rho / PySPH best | wall / PySPH best | cpu / PySPH best | first run s |"),
-                      "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
+                      "| --- | --- |" + " ---: |" * 12]
     for r in rows:
         if r.get("status") != "ok":
             last = (r.get("message", "").strip().splitlines() or [""])[-1][:200].replace("|", "/")
