@@ -57,11 +57,13 @@ Timing (the same rule for both, so compilation is excluded):
            construction plus the compilation of every kernel, cached in WARP_CACHE_PATH), then a fresh
            Simulation is built (untimed) and `sim.run(t_end)` alone is "wall s". Device: Warp's CPU
            device by default (serial), `--device cuda:0` for a GPU.
+  "cpu s" is the process CPU time (time.process_time) of the same span as "wall s", in the process
+  that steps: on a machine shared with other jobs it moves much less than the wall time.
 A run whose first timing is shorter than --repeat-below seconds (default 10) is timed --repeats
 times in all (default 3; fresh runs: a new PySPH subprocess, a new Simulation) and the median wall
 time is kept; errors come from the first run. On a shared CPU such timings move by 10-30%, so wall
 ratios within ~1.1 are ties. The ratios compare each row with the PySPH scheme that has the lowest
-L1(rho) at the same N.
+L1(rho) at the same N, in L1(rho), wall time and CPU time.
 
 PySPH itself is not a dependency of warp_sph. The script creates (or reuses, if it already holds
 PySPH 1.0b2) a throwaway venv, default /tmp/pysph_venv, and runs PySPH only in subprocesses of it,
@@ -75,14 +77,14 @@ cyarray 1.2, mako 1.4.3, pytools 2026.1.1, Beaker 1.14.1, setuptools 65.5.0 (the
 are written to results.json); a plain `pip install pysph==1.0b2` with build isolation builds the
 same (tested: 5.6 minutes). The caps (numpy < 3, Cython < 4) only keep a future major release from
 breaking the build; `--no-build-isolation` builds against exactly the numpy and Cython that the venv
-runs with and compiles cyarray once instead of twice. Without a connection to PyPI the script stops
+runs with (and that results.json records). Without a connection to PyPI the script stops
 with a message saying so (exit code 2); an existing venv with PySPH works offline.
 
 Cost on the 2-core development CPU (shared with other jobs): creating the venv about 5.5 minutes,
 once; --quick (mpm, tsph and magma2 at nl = 640, warp_sph's three variants) 2.3 minutes with
 PySPH's extension cache filled, 4 minutes with it empty (PySPH compiles 16-38 s per scheme on its
 first run; the cache lives in the venv); the full run (7 schemes, nl = 640 and 1280) 12 minutes with
-an empty cache, of which crk's time stepping alone is 3 minutes.
+an empty cache, of which crk's time stepping alone is about 3 minutes.
 
 Writes DIR/results.json (every row, set-up, versions), DIR/results.md (the table), DIR/<code>_<scheme>_<N>.npz
 (final x, rho, v, p of every run) and DIR/profiles_N<N>.png (rho, v, p; skipped without matplotlib),
