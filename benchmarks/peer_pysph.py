@@ -109,7 +109,6 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
 
 PYSPH_VERSION = "1.0b2"
 BUILD_REQUIREMENTS = ["numpy>=2,<3", "Cython>=0.20,<4", "setuptools>=42", "wheel", "mako", "cyarray",
