@@ -249,7 +249,10 @@ class Integrator:
         )
         scalar = scalar_type(spec.precision)
         viscosity = solver.params.viscosity
-        self._alpha_args = [state.alpha_rate, state.alpha, scalar(viscosity.alpha_min), scalar(viscosity.alpha)]
+        self._alpha_range = [scalar(viscosity.alpha_min), scalar(viscosity.alpha)]
+        self.reduce_time_step = None
+        """On several processes: makes the dt candidate (a float64 device array) the minimum over all
+        of them, between the local reduction and the choice of dt (None in one process)."""
         self.clock = wp.zeros(5, dtype=wp.float64, device=self.device)
         self.steps = wp.zeros(1, dtype=wp.int64, device=self.device)
         self.dt_candidate = wp.full(1, 1.0e300, dtype=wp.float64, device=self.device)
@@ -257,13 +260,19 @@ class Integrator:
         self._launched_steps = 0
         self.derived_fields_current = False
         # Graph replay of whole steps: one graph per launch sequence (see _launch). Launch
-        # arguments are captured by value, so the graphs belong to one grid generation and are
-        # dropped when the solver resizes its grid (new ids and parameters).
+        # arguments are captured by value, so the graphs belong to one grid generation and one
+        # state generation, and are dropped when the solver resizes its grid (new ids and
+        # parameters) or the state reallocates its arrays.
         self.use_graph = bool(use_graph)
         self._graphs = {}
         self._launched_once = set()
         self._graph_generation = None
         self.graph_replays = 0
+
+    @property
+    def _alpha_args(self) -> list:
+        # Looked up at each launch: the state's arrays are replaced when it grows.
+        return [self.state.alpha_rate, self.state.alpha] + self._alpha_range
 
     def set_clock(self, time: float, stop: float):
         self.clock.assign(np.array([time, 0.0, stop, 0.0, 0.0], dtype=np.float64))
@@ -288,6 +297,8 @@ class Integrator:
             if self.solver.gravity is not None:
                 # dt <= C sqrt(eps / |a_i|), combined with the CFL candidate on the device.
                 self.solver.gravity.reduce_time_step(s, self.dt_candidate)
+            if self.reduce_time_step is not None:
+                self.reduce_time_step(self.dt_candidate)
         # No cap on dt beyond the CFL and fixed ones: the kernel's max_dt stays infinite.
         wp.launch(self._choose_dt, dim=1, inputs=[self.dt_candidate, float(fixed), math.inf],
                   outputs=[self.clock], device=self.device)
@@ -315,10 +326,11 @@ class Integrator:
         if not self.use_graph:
             self._launch_step(*variant)
             return
-        if self._graph_generation != self.solver.grid_generation:
+        generation = (self.solver.grid_generation, self.state.generation)
+        if self._graph_generation != generation:
             self._graphs.clear()
             self._launched_once.clear()
-            self._graph_generation = self.solver.grid_generation
+            self._graph_generation = generation
         graph = self._graphs.get(variant)
         if graph is not None:
             wp.capture_launch(graph)
@@ -363,13 +375,19 @@ class Integrator:
             if evaluate_first:
                 self.solver.evaluate(s)
             self._choose_time_step()
-            start = [s.start_position, s.start_velocity, s.start_entropy] + self._alpha_args + [s.start_alpha]
-            inputs = [self.clock, self.box_lower, self.box_length, s.acceleration, s.entropy_rate, s.frozen]
-            wp.launch(self._predict, dim=s.particle_count, inputs=inputs,
-                      outputs=[s.position, s.velocity, s.entropy] + start, device=self.device)
+
+            def rk2_arguments():
+                # After an evaluation, on several processes, the particles may have migrated (other
+                # counts) into reallocated arrays: look them up again.
+                start = [s.start_position, s.start_velocity, s.start_entropy] + self._alpha_args + [s.start_alpha]
+                inputs = [self.clock, self.box_lower, self.box_length, s.acceleration, s.entropy_rate, s.frozen]
+                return inputs, [s.position, s.velocity, s.entropy] + start
+
+            inputs, outputs = rk2_arguments()
+            wp.launch(self._predict, dim=s.particle_count, inputs=inputs, outputs=outputs, device=self.device)
             self.solver.evaluate(s)
-            wp.launch(self._correct, dim=s.particle_count, inputs=inputs,
-                      outputs=[s.position, s.velocity, s.entropy] + start, device=self.device)
+            inputs, outputs = rk2_arguments()
+            wp.launch(self._correct, dim=s.particle_count, inputs=inputs, outputs=outputs, device=self.device)
         wp.launch(self._advance, dim=1, inputs=[self.clock, self.steps], device=self.device)
 
     def refresh_derived_fields(self):

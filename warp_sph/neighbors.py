@@ -104,18 +104,23 @@ class NeighborGrid:
     def id(self):
         return self.grid.id
 
-    def build(self, positions: wp.array):
+    def build(self, positions: wp.array, count: int | None = None):
+        """Hash the first `count` positions (default: all): owned particles and ghosts, not the spare
+        capacity behind them."""
+        count = positions.shape[0] if count is None else int(count)
         if self.uses_position_array:
             points = positions
         else:
             points = self.points
             wp.launch(
                 self._to_grid_space,
-                dim=positions.shape[0],
+                dim=count,
                 inputs=[positions, self.grid_lower, self.grid_scale],
                 outputs=[points],
                 device=self.device,
             )
+        if count != points.shape[0]:
+            points = points[:count]
         self.grid.build(points, self.cell_width)
 
     def memory_bytes(self) -> int:

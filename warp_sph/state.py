@@ -9,6 +9,7 @@ Shapes: N particles, d the dimension; "vector" fields have d components.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -18,15 +19,17 @@ from .physics.terms import Field
 from .precision import numpy_dtype, scalar_type, vector_type
 
 CORE_FIELDS = (
-    Field("position", "vector", "position [length]", persistent=True, rk2_start=True),
-    Field("velocity", "vector", "velocity [length/time]", persistent=True, rk2_start=True),
-    Field("mass", "scalar", "particle mass [mass]", persistent=True),
+    Field("position", "vector", "position [length]", persistent=True, rk2_start=True, neighbours="density"),
+    Field("velocity", "vector", "velocity [length/time]", persistent=True, rk2_start=True, neighbours="density"),
+    Field("mass", "scalar", "particle mass [mass]", persistent=True, neighbours="density"),
     Field("entropy", "scalar", "entropic function A = P / rho^gamma [pressure / density^gamma]", persistent=True,
           rk2_start=True),
-    Field("smoothing_length", "scalar", "smoothing length h [length]", persistent=True),
-    Field("density", "scalar", "SPH density sum_j m_j W(r_ij, h_i) [mass/length^d]"),
-    Field("pressure", "scalar", "P = A rho^gamma [pressure]"),
-    Field("sound_speed", "scalar", "c = sqrt(gamma P / rho) [length/time]"),
+    # The density sweep reads h of particle i only (and solves it with adaptive h): h_j is first read
+    # by the force sweep.
+    Field("smoothing_length", "scalar", "smoothing length h [length]", persistent=True, neighbours="forces"),
+    Field("density", "scalar", "SPH density sum_j m_j W(r_ij, h_i) [mass/length^d]", neighbours="forces"),
+    Field("pressure", "scalar", "P = A rho^gamma [pressure]", neighbours="forces"),
+    Field("sound_speed", "scalar", "c = sqrt(gamma P / rho) [length/time]", neighbours="forces"),
     Field("acceleration", "vector", "dv/dt [length/time^2]"),
     Field("signal_velocity", "scalar", "max_j v_sig,ij, for the CFL time step [length/time]"),
     Field("particle_id", "int", "stable id that survives reordering", persistent=True),
@@ -78,19 +81,65 @@ class StateLayout:
 
 
 class ParticleState:
-    """Warp arrays for N particles; attribute per field name, None when the layout omits it."""
+    """Warp arrays of `capacity` slots; attribute per field name, None when the layout omits it.
 
-    def __init__(self, layout: StateLayout, particle_count: int, device):
+    The first `owned_count` slots hold the particles this process owns and advances; on several
+    processes the next `ghost_count` hold ghosts, copies of other processes' particles that the
+    sweeps read as neighbours (warp_sph/parallel: the halo exchanges fill them). One process has no
+    ghosts and capacity = owned_count = particle_count. Update kernels launch over the owned
+    particles, the sweeps over owned + ghosts (skipping ghosts as particle i). `get_field` /
+    `set_field` read and write the owned particles only. `generation` counts reallocations:
+    anything that holds the arrays by address (captured graphs, halo buffers) is rebuilt when it
+    changes.
+    """
+
+    def __init__(self, layout: StateLayout, particle_count: int, device, capacity: int | None = None):
         self.layout = layout
-        self.particle_count = int(particle_count)
         self.device = device
-        vec = vector_type(layout.dimension, layout.precision)
-        scalar = scalar_type(layout.precision)
+        self.owned_count = int(particle_count)
+        self.ghost_count = 0
+        # At least one slot: a process whose domain holds no particle still has valid arrays.
+        self.capacity = max(int(particle_count if capacity is None else capacity), self.owned_count, 1)
+        self.generation = 0
         for name in layout.declared:
             setattr(self, name, None)
-        for field in layout.fields:
+        self._allocate(self.capacity)
+
+    def _allocate(self, capacity: int) -> None:
+        vec = vector_type(self.layout.dimension, self.layout.precision)
+        scalar = scalar_type(self.layout.precision)
+        for field in self.layout.fields:
             dtype = {"vector": vec, "scalar": scalar, "int": wp.int32}[field.kind]
-            setattr(self, field.name, wp.zeros(self.particle_count, dtype=dtype, device=device))
+            setattr(self, field.name, wp.zeros(capacity, dtype=dtype, device=self.device))
+
+    @property
+    def particle_count(self) -> int:
+        """The particles this process owns (all of them in one process)."""
+        return self.owned_count
+
+    @property
+    def total_count(self) -> int:
+        """Owned particles and ghosts: the slots the neighbour grid and the sweeps cover."""
+        return self.owned_count + self.ghost_count
+
+    def set_counts(self, owned: int, ghosts: int = 0, headroom: float = 1.25) -> bool:
+        """Set the owned and ghost counts, reallocating (with `headroom`) if they do not fit; True if
+        the arrays were replaced. The first min(old owned, owned) slots keep their values."""
+        owned, ghosts = int(owned), int(ghosts)
+        if owned < 0 or ghosts < 0:
+            raise ValueError(f"particle counts must be >= 0: owned {owned}, ghosts {ghosts}")
+        grew = owned + ghosts > self.capacity
+        if grew:
+            keep = min(self.owned_count, owned)
+            old = {f.name: getattr(self, f.name) for f in self.layout.fields}
+            self.capacity = max(int(math.ceil((owned + ghosts) * headroom)), 1)
+            self._allocate(self.capacity)
+            if keep:
+                for name, array in old.items():
+                    wp.copy(getattr(self, name), array, count=keep)
+            self.generation += 1
+        self.owned_count, self.ghost_count = owned, ghosts
+        return grew
 
     def array(self, name: str) -> wp.array | None:
         """A field's array (None if this run does not allocate it); KeyError for a name no term declares."""
@@ -102,24 +151,31 @@ class ParticleState:
         return {f.name: getattr(self, f.name) for f in self.layout.fields}
 
     def set_field(self, name: str, values) -> None:
+        """Write the owned particles' values: (owned_count,) or (owned_count, d)."""
         kind = self.layout.field(name).kind
         array = getattr(self, name)
         if kind == "int":
             data = np.asarray(values, dtype=np.int32)
         else:
             data = np.asarray(values, dtype=numpy_dtype(self.layout.precision))
-        expected = (self.particle_count, self.layout.dimension) if kind == "vector" else (self.particle_count,)
+        expected = (self.owned_count, self.layout.dimension) if kind == "vector" else (self.owned_count,)
         if kind == "vector" and data.ndim == 1 and self.layout.dimension == 1:
             data = data.reshape(-1, 1)
         if data.shape != expected:
             raise ValueError(f"{name}: expected shape {expected}, got {data.shape}")
-        array.assign(wp.array(data, dtype=array.dtype, device="cpu"))
+        if self.owned_count == self.capacity:
+            array.assign(wp.array(data, dtype=array.dtype, device="cpu"))
+        elif self.owned_count:
+            wp.copy(array, wp.array(data, dtype=array.dtype, device="cpu"), count=self.owned_count)
 
     def get_field(self, name: str) -> np.ndarray:
+        """The owned particles' values as numpy (a copy)."""
         array = getattr(self, name, None)
         if array is None:
             raise KeyError(f"field {name!r} is not allocated in this run")
-        return array.numpy().copy()
+        if self.owned_count == self.capacity:
+            return array.numpy().copy()
+        return array.numpy()[: self.owned_count].copy()
 
     def memory_bytes(self) -> int:
         return sum(a.capacity for a in self.arrays().values())

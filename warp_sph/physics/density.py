@@ -13,7 +13,9 @@ batches when particles approach the cap (see solver.py).
 
 Viscosity switches need the velocity gradients, estimated in the same pass (Monaghan 1992):
     (div v)_i = -1/rho_i sum_j m_j v_ij . grad_i W_ij,   (curl v)_i = -1/rho_i sum_j m_j v_ij x grad_i W_ij
-Threads run in hash-grid cell order so that neighbouring threads read neighbouring memory.
+Threads run in hash-grid cell order so that neighbouring threads read neighbouring memory. On
+several processes the grid also holds ghosts (slots >= params.core.owned_count, see state.py):
+they are neighbours j only, and their threads return at once.
 The kernel's arguments are named after the state fields (the solver passes them by name): grid and
 parameters, then the fields it reads, then those it writes.
 """
@@ -86,6 +88,8 @@ def density_kernel(spec: PhysicsSpec):
         h_status: wp.array(dtype=wp.int32),
     ):
         i = wp.hash_grid_point_id(grid, wp.tid())
+        if i >= params.core.owned_count:
+            return  # a ghost: its owner computes it
         x_i = position[i]
         v_i = vec()
         if wp.static(gradients):

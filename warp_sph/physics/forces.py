@@ -15,7 +15,8 @@ are compiled in only when enabled; their pair terms are the wp.funcs of their mo
 adaptive h the pressure terms carry the grad-h factors: P_i / (Omega_i rho_i^2) (Springel &
 Hernquist 2002; Price 2012), which keeps energy conservation exact in the time-continuous limit.
 The kernel's arguments are named after the state fields (the solver passes them by name): grid and
-parameters, then the fields it reads, then those it writes.
+parameters, then the fields it reads, then those it writes. Ghosts (slots >= params.core.owned_count,
+other processes' particles) are neighbours j only; their threads return at once.
 """
 
 import functools
@@ -80,6 +81,8 @@ def force_kernel(spec: PhysicsSpec):
         alpha_rate: wp.array(dtype=scalar),
     ):
         i = wp.hash_grid_point_id(grid, wp.tid())
+        if i >= params.core.owned_count:
+            return  # a ghost: its owner computes it
         x_i = position[i]
         v_i = velocity[i]
         h_i = smoothing_length[i]

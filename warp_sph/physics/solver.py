@@ -1,4 +1,11 @@
-"""HydroSolver: owns the neighbour grid and the generated sweeps, and evaluates the time derivatives."""
+"""HydroSolver: owns the neighbour grid and the generated sweeps, and evaluates the time derivatives.
+
+On several processes (warp_sph/parallel/distributed.py) two hooks connect it to the other ranks:
+`halo` (begin an evaluation: migrate and re-plan if particles moved too far; before each sweep:
+refresh the ghosts' copies of the fields that sweep is the first to read of neighbours, see
+physics/terms.py `Field.neighbours`) and `reduce` (an allreduce, so that the adaptive-h grid is
+resized alike everywhere). One process has neither.
+"""
 
 import functools
 import inspect
@@ -38,6 +45,12 @@ class HydroSolver:
         self.domain = domain
         self.device = device
         self.particle_count = particle_count
+        self.capacity = max(int(particle_count), 1)
+        """Slots the neighbour grid can hash (the state's capacity: owned particles and ghosts)."""
+        self.halo = None
+        """The parallel layer's hooks (None in one process): begin(state) and before_sweep(name, state)."""
+        self.reduce = None
+        """allreduce(value, op) over all processes (None in one process)."""
         self.smoothing = get_smoothing_kernel(spec.smoothing_kernel)
         self.scalar = scalar_type(spec.precision)
         self.params = physics_parameters(plan, domain)
@@ -69,7 +82,7 @@ class HydroSolver:
         if self.spec.adaptive_h:
             h_cap = min(h_cap, self.h_limit)
         self.grid = NeighborGrid(self.domain, self.smoothing.support * h_cap, self.spec.precision,
-                                 self.particle_count, self.device, self.cells_per_radius)
+                                 self.capacity, self.device, self.cells_per_radius)
         s = self.scalar
         core = self.params.core
         core.grid_lower = self.grid.grid_lower
@@ -81,14 +94,19 @@ class HydroSolver:
         self.grid_generation += 1
 
     def update_neighbors(self, state: ParticleState):
-        self.grid.build(state.position)
+        if state.capacity > self.capacity:  # the state grew (more ghosts): so must the grid's tables
+            self.capacity = state.capacity
+            self._resize_grid(self.h_cap)
+        self.grid.build(state.position, state.total_count)
 
     def _launch(self, kernel, state: ParticleState):
         """Launch a sweep with its arguments looked up by name: the grid, the parameters, the solver's
-        h-status counters, and otherwise the state field of that name (None where not allocated)."""
+        h-status counters, and otherwise the state field of that name (None where not allocated).
+        Threads cover owned particles and ghosts (the grid's points); ghosts return at once."""
+        self.params.core.owned_count = state.owned_count
         special = {"grid": self.grid.id, "params": self.params, "h_status": self.h_status}
         arguments = [special[name] if name in special else state.array(name) for name in argument_names(kernel)]
-        wp.launch(kernel, dim=state.particle_count, inputs=arguments, device=self.device)
+        wp.launch(kernel, dim=state.total_count, inputs=arguments, device=self.device)
 
     def compute_density(self, state: ParticleState):
         self._launch(self._density, state)
@@ -96,10 +114,20 @@ class HydroSolver:
     def compute_forces(self, state: ParticleState):
         self._launch(self._forces, state)
 
+    def before_sweep(self, sweep: str, state: ParticleState):
+        """On several processes: refresh the ghosts' copies of what `sweep` is the first to read of
+        neighbours (a new sweep calls this with its name, and its fields declare it)."""
+        if self.halo is not None:
+            self.halo.before_sweep(sweep, state)
+
     def evaluate(self, state: ParticleState):
         """Rebuild the grid from the current positions and run both sweeps."""
+        if self.halo is not None:
+            self.halo.begin(state)
+        self.before_sweep("density", state)
         self.update_neighbors(state)
         self.compute_density(state)
+        self.before_sweep("forces", state)
         self.compute_forces(state)
         if self.gravity is not None:
             self.gravity.apply(state)
@@ -115,12 +143,16 @@ class HydroSolver:
         # copy(): on the CPU numpy() is a view of the array that is zeroed next.
         status = self.h_status.numpy().copy()
         self.h_status.zero_()
+        if self.reduce is not None:
+            status = self.reduce(status, "sum")
         self.h_cap_hits += int(status[AT_CAP])
         self.h_unconverged += int(status[UNCONVERGED])
         self._h_max_buffer.zero_()
         wp.launch(_max_kernel(self.spec.precision), dim=state.particle_count,
                   inputs=[state.smoothing_length], outputs=[self._h_max_buffer], device=self.device)
         h_max = float(self._h_max_buffer.numpy()[0])
+        if self.reduce is not None:  # every process resizes its grid alike
+            h_max = float(self.reduce(h_max, "max"))
         near_cap = h_max > self.h_cap / (0.5 * (1.0 + H_HEADROOM)) and self.h_cap < self.h_limit
         if status[AT_CAP] > 0 or near_cap or h_max < 0.5 * self.h_cap:
             self._resize_grid(h_max * H_HEADROOM)

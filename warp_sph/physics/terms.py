@@ -6,7 +6,9 @@ table (a schema.Table), its `wp.func`s, and one `Term` that tells the translatio
 
 - `key(table)`: the hashable compile-time choices (None or False: the term is off and compiles
   nothing). It becomes the field `name` of PhysicsSpec, which keys every generated kernel.
-- `fields`: the per-particle arrays the term may need, each allocated when its `when(key)` holds.
+- `fields`: the per-particle arrays the term may need, each allocated when its `when(key)` holds,
+  each with `neighbours`: the first sweep that reads it of a neighbour j (on several processes the
+  ghosts' copies are exchanged right before that sweep; see `Field.neighbours`).
 - `parameters_type(dimension, precision)`: the term's wp.struct of runtime parameters (values may
   change without recompiling), the field `name` of PhysicsParameters; `parameters(table)` its values.
 - `labels(key)`: the names `warp-sph check` and metadata.json list as compiled.
@@ -22,6 +24,9 @@ from dataclasses import dataclass, field
 from typing import Any, Callable
 
 FIELD_KINDS = ("vector", "scalar", "int")
+
+SWEEPS = ("density", "forces")
+"""The neighbour sweeps of one evaluation, in the order they run (physics/solver.py: HydroSolver.evaluate)."""
 
 
 @dataclass(frozen=True)
@@ -42,10 +47,22 @@ class Field:
     """Allocated when `when(key)` holds for the owning term's compile key."""
     initial: Callable[[Any], float] | None = field(default=None, compare=False, repr=False)
     """Initial value from the owning term's config table (None: zero or set from the initial conditions)."""
+    neighbours: str | None = None
+    """The first sweep that reads this field of a neighbour j (`field[j]` in a pair loop): "density" or
+    "forces" (SWEEPS); None if sweeps read it of particle i only. On several processes the ghosts'
+    copies are refreshed by a halo exchange right before that sweep (warp_sph/parallel/distributed.py):
+    the state read of neighbours before the density sweep (position, mass, velocity), and before the
+    force sweep what the density sweep computes and the force sweep reads of j (density, pressure,
+    h with adaptive h, Omega, the switches' div v ...). A field a sweep reads of j but that is missing
+    this declaration reads stale ghost values on several processes (tests/parallel compares against
+    one process)."""
 
     def __post_init__(self):
         if self.kind not in FIELD_KINDS:
             raise ValueError(f"field {self.name!r}: kind {self.kind!r} must be one of {', '.join(FIELD_KINDS)}")
+        if self.neighbours is not None and self.neighbours not in SWEEPS:
+            raise ValueError(f"field {self.name!r}: neighbours = {self.neighbours!r} must be None or one of "
+                             f"{', '.join(SWEEPS)}")
 
 
 def _none(*args):

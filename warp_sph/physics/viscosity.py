@@ -105,12 +105,12 @@ TERM = Term(
     key=lambda table: None if table is None else ViscositySpec(table.model, table.switch),
     fields=(
         Field("velocity_divergence", "scalar", "viscosity switches: SPH estimate of div v [1/time]",
-              when=lambda key: key.velocity_gradients),
+              neighbours="forces", when=lambda key: key.velocity_gradients),
         Field("velocity_curl", "scalar", "viscosity switches: |curl v| [1/time]",
-              when=lambda key: key.velocity_gradients),
+              neighbours="forces", when=lambda key: key.velocity_gradients),
         # Starts at the maximum: initial discontinuities need full viscosity at once.
         Field("alpha", "scalar", "time-dependent viscosity: per-particle alpha [1]", persistent=True, rk2_start=True,
-              when=lambda key: key.time_dependent_alpha, initial=lambda table: table.alpha),
+              neighbours="forces", when=lambda key: key.time_dependent_alpha, initial=lambda table: table.alpha),
         Field("alpha_rate", "scalar", "time-dependent viscosity: d alpha / dt [1/time]",
               when=lambda key: key.time_dependent_alpha),
     ),
