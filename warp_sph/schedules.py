@@ -154,11 +154,23 @@ class Callback:
         self.last_time = sim.time
 
 
-def run_due(callbacks, sim, final: bool = False) -> None:
+def run_due(callbacks, sim, final: bool = False, agree=None) -> None:
     """One host check: each callback in list order whose schedule is due (or, at the end of the run,
-    that wants to run there and has not yet at this time)."""
-    for callback in callbacks:
-        if callback.schedule.due(sim) or (final and callback.at_end and callback.last_time != sim.time):
+    that wants to run there and has not yet at this time).
+
+    agree: on several processes, turns this process's list of decisions into everyone's (rank 0's):
+    wall-clock schedules differ between processes, and a callback that writes collectively must run
+    on all of them or on none."""
+    def wanted(callback) -> bool:
+        return callback.schedule.due(sim) or (final and callback.at_end and callback.last_time != sim.time)
+
+    if agree is None:
+        for callback in callbacks:
+            if wanted(callback):
+                callback(sim)
+        return
+    for callback, run in zip(callbacks, agree([wanted(c) for c in callbacks])):
+        if run:
             callback(sim)
 
 

@@ -4,6 +4,13 @@ Build it from a config (`Simulation.from_config`) or from numpy arrays (`Simulat
 then `step()`, `advance_to(t)` or `run(t_end, ...)`, and read fields back with `get(name)`.
 Steps are launched in batches without host synchronisation; between batches the host reads the
 clock (a few bytes) and runs the non-finite guard.
+
+On several processes (`comm`, default `warp_sph.parallel.world()`: the processes an MPI launcher
+started) every process holds its share of the particles (engine.py) and every check is
+collective: the time step is the global minimum, the NaN guard and the collapse check raise the
+same error on every process (naming the particle wherever it lives), the adaptive-h grid follows
+the global largest h, totals are global sums and schedules follow rank 0's decisions. `get(name)`
+gathers every particle on every process; `snapshot_fields()` gives this process's own.
 """
 
 from __future__ import annotations
@@ -18,6 +25,7 @@ from .diagnostics import conserved_totals, describe_particle, first_bad_particle
 from .engine import Engine
 from .initial_conditions import Domain, InitialConditions
 from .integrators import LAST_DT, TIME
+from .parallel.comm import world
 from .physics.conductivity import ConductivityConfig
 from .physics.gravity import GravityConfig
 from .physics.viscosity import ViscosityConfig
@@ -69,12 +77,15 @@ def _table(value, table_type) -> dict:
 class Simulation(Engine):
     """An SPH gas simulation on one Warp device."""
 
-    def __init__(self, initial: InitialConditions, config, device=None, scene=None, keep_last_good: bool = False):
+    def __init__(self, initial: InitialConditions, config, device=None, scene=None, keep_last_good: bool = False,
+                 comm=None, distributed: bool | None = None):
         """config: validated tables (warp_sph.config.Config or Tables); device: None takes run.device.
 
         keep_last_good: keep a device copy of the state from the last passed NaN check (costs the
-        memory of the persistent fields), so that a failed run can still write its last good state."""
-        super().__init__(initial, config, device)
+        memory of the persistent fields), so that a failed run can still write its last good state.
+        comm: the processes of the run (default warp_sph.parallel.world()); every process passes the
+        same initial conditions and config. distributed: see Engine."""
+        super().__init__(initial, config, device, comm=world() if comm is None else comm, distributed=distributed)
         self.scene = scene
         self._time = 0.0
         self._dt = 0.0
@@ -84,13 +95,19 @@ class Simulation(Engine):
             self._last_good = {name: wp.empty_like(getattr(self.state, name)) for name in self.layout.persistent_names}
         self.check_finite()
 
+    def allreduce(self, value, op: str = "sum"):
+        """`value` reduced over the processes of the run (itself in one process)."""
+        return value if self.parallel is None else self.parallel.allreduce(value, op)
+
     # --- construction -------------------------------------------------------------------------
     @classmethod
-    def from_config(cls, config, overrides=(), device=None, precision=None, keep_last_good: bool = False) -> Simulation:
-        """From a TOML path, a config dict or a parsed `Config`; overrides are "dotted.key=value"."""
+    def from_config(cls, config, overrides=(), device=None, precision=None, keep_last_good: bool = False,
+                    comm=None) -> Simulation:
+        """From a TOML path, a config dict or a parsed `Config`; overrides are "dotted.key=value".
+        comm: the processes of the run (default warp_sph.parallel.world())."""
         parsed = load_config(config, overrides=overrides, device=device, precision=precision)
         scene = build_scene(parsed)
-        return cls(scene.initial_conditions, parsed, scene=scene, keep_last_good=keep_last_good)
+        return cls(scene.initial_conditions, parsed, scene=scene, keep_last_good=keep_last_good, comm=comm)
 
     @classmethod
     def from_arrays(
@@ -111,6 +128,7 @@ class Simulation(Engine):
         adaptive_h: bool = False,
         frozen=None,
         device=None,
+        comm=None,
         **options,
     ) -> Simulation:
         """From numpy arrays: positions/velocities (N, d), masses/entropies (N,), smoothing_length (N,) or scalar.
@@ -119,7 +137,8 @@ class Simulation(Engine):
         the keys of their [physics.*] tables; `adaptive_h` solves h with the density; `options` are
         integrator, cfl, fixed_dt, precision, sort_interval, check_interval, graph,
         grid_cells_per_radius, smoothing_kernel, eta, h_tolerance, h_iterations. Everything is
-        validated as a config file is (ConfigError names the config key).
+        validated as a config file is (ConfigError names the config key). On several processes
+        (`comm`) every process passes all the particles of the run.
         """
         unknown = sorted(set(options) - set(ARRAY_OPTIONS))
         if unknown:
@@ -141,7 +160,7 @@ class Simulation(Engine):
         config = load_tables(data)
         domain = Domain(tuple(map(float, box_lower)), tuple(map(float, box_upper)), tuple(map(bool, periodic)))
         initial = InitialConditions(positions, velocities, masses, entropies, smoothing_length, domain, frozen)
-        return cls(initial, config, device=device)
+        return cls(initial, config, device=device, comm=comm)
 
     # --- clock --------------------------------------------------------------------------------
     @property
@@ -214,20 +233,29 @@ class Simulation(Engine):
                 if self._steps == steps_before and self._time < t_stop:
                     raise RuntimeError(f"time step collapsed to {self._dt:g} at t = {self._time:g}")
                 final = self._time >= t_end or (max_steps is not None and self._steps >= max_steps)
-                run_due(callbacks, self, final=final)
+                run_due(callbacks, self, final=final, agree=None if self.parallel is None else self._agree)
         return True
+
+    def _agree(self, decisions: list) -> list:
+        """Several processes: rank 0's decisions (wall-clock schedules differ between processes)."""
+        return self.comm.bcast(list(decisions), root=0)
 
     def _check_collapse(self, span: float):
         if self._dt <= 0.0 or self.config.time.dt is not None:
             return
-        if self._dt < COLLAPSE_FACTOR * span:
-            index = int(np.argmax(np.linalg.norm(self.state.velocity.numpy().reshape(self.state.particle_count, -1),
-                                                 axis=1)))
-            pid = int(self.state.particle_id[index : index + 1].numpy()[0])
+        if self._dt < COLLAPSE_FACTOR * span:  # dt is the same on every process
+            n = self.state.particle_count
+            speed = np.linalg.norm(self.state.get_field("velocity").reshape(n, -1), axis=1)
+            index = int(np.argmax(speed)) if n else None
+            found = (-1.0, 0, "") if index is None else (float(speed[index]), int(
+                self.state.particle_id[index : index + 1].numpy()[0]), describe_particle(self.state, index))
+            if self.parallel is not None:  # the fastest of all processes
+                found = max(self.comm.allgather(found))
+            _, pid, details = found
             raise TimeStepCollapseError(
                 f"time step collapsed to {self._dt:.3g} (advancing {span:.3g}) at step {self._steps}, "
                 f"t = {self._time:.6g}: the run is unstable (is time.cfl = {self.config.time.cfl} too large?); "
-                f"fastest particle {describe_particle(self.state, index)}",
+                f"fastest particle {details}",
                 step=self._steps, time=self._time, particle_id=pid,
             )
 
@@ -239,8 +267,21 @@ class Simulation(Engine):
             )
 
     def check_finite(self):
-        """Raise NonFiniteStateError naming the first bad particle, if any."""
+        """Raise NonFiniteStateError naming the first bad particle, if any (on several processes: on
+        every process, naming the bad particle of lowest id wherever it lives)."""
         index = first_bad_particle(self.state)
+        if self.parallel is not None:
+            found = None if index is None else (int(self.state.particle_id[index : index + 1].numpy()[0]),
+                                                describe_particle(self.state, index))
+            bad = [f for f in self.comm.allgather(found) if f is not None]
+            if not bad:
+                self._save_last_good()
+                return
+            pid, details = min(bad)
+            raise NonFiniteStateError(
+                f"non-finite or non-positive state at step {self._steps}, t = {self._time:.6g}: particle {details}",
+                step=self._steps, time=self._time, particle_id=pid,
+            )
         if index is None:
             self._save_last_good()
             return
@@ -254,8 +295,16 @@ class Simulation(Engine):
     def _save_last_good(self):
         if self._last_good is None:
             return
-        for name, copy in self._last_good.items():
-            wp.copy(copy, getattr(self.state, name))
+        n = self.state.owned_count
+        for name in list(self._last_good):
+            source = getattr(self.state, name)
+            if self._last_good[name].shape[0] < source.shape[0]:  # the state grew (several processes)
+                self._last_good[name] = wp.empty_like(source)
+            if self.parallel is None:
+                wp.copy(self._last_good[name], source)
+            elif n:
+                wp.copy(self._last_good[name], source, count=n)
+        self._last_good_count = n
         self._last_good_clock = (self._time, self._dt, self._steps)
 
     def restore_last_good(self) -> bool:
@@ -263,8 +312,17 @@ class Simulation(Engine):
         if self._last_good is None or not hasattr(self, "_last_good_clock"):
             return False
         with wp.ScopedDevice(self.device):
-            for name, copy in self._last_good.items():
-                wp.copy(getattr(self.state, name), copy)
+            if self.parallel is None:
+                for name, copy in self._last_good.items():
+                    wp.copy(getattr(self.state, name), copy)
+            else:
+                # The particles this process owned then (migrations since moved others here).
+                n = self._last_good_count
+                self.state.set_counts(n, 0)
+                for name, copy in self._last_good.items():
+                    if n:
+                        wp.copy(getattr(self.state, name), copy, count=n)
+                self.parallel.request_rebuild()
             self._time, self._dt, self._steps = self._last_good_clock
             self.integrator.set_clock(self._time, self._time)
             self.integrator.steps.fill_(self._steps)
@@ -273,23 +331,41 @@ class Simulation(Engine):
         return True
 
     # --- reading state ------------------------------------------------------------------------
+    SNAPSHOT_FIELDS = ("velocity", "density", "pressure", "entropy", "internal_energy", "mass", "smoothing_length",
+                       "particle_id")
+
     def snapshot_fields(self) -> dict[str, np.ndarray]:
-        """The fields written to every snapshot, in particle-id order.
+        """The fields written to every snapshot, in particle-id order (on several processes: this
+        process's particles, ordered by id).
 
         Density and pressure are recomputed at the current positions first (RK2 leaves the midpoint
         ones) and checked again, so a snapshot never holds NaN/Inf."""
+        return self.snapshot()[1]
+
+    def snapshot(self) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        """(positions, snapshot_fields()): what a snapshot file holds, in particle-id order (on several
+        processes: this process's own particles, its piece of the snapshot)."""
         self.refresh()
         self.check_finite()
-        names = ("velocity", "density", "pressure", "entropy", "internal_energy", "mass", "smoothing_length",
-                 "particle_id")
-        fields = {name: self.get(name) for name in names}
-        if self.layout.has("frozen"):
-            fields["frozen"] = self.get("frozen")
-        return fields
+        names = self.SNAPSHOT_FIELDS + (("frozen",) if self.layout.has("frozen") else ())
+        if self.parallel is None:
+            return self.get("position"), {name: self.get(name) for name in names}
+        order = np.argsort(self.state.get_field("particle_id"), kind="stable")
+        return (self.get("position", order="memory")[order],
+                {name: self.get(name, order="memory")[order] for name in names})
 
     def totals(self) -> dict[str, float]:
+        """Conserved totals of the whole run (collective on several processes)."""
         self.refresh()
-        return conserved_totals(self.state, self.gamma)
+        totals = conserved_totals(self.state, self.gamma)
+        if self.parallel is None:
+            return totals
+        keys = [k for k in totals if k != "total_energy"]
+        summed = self.allreduce(np.array([totals[k] for k in keys], dtype=np.float64), "sum")
+        out = {k: float(v) for k, v in zip(keys, summed)}
+        out["total_energy"] = out["kinetic_energy"] + out["thermal_energy"] + out.get("potential_energy", 0.0)
+        # The serial order of keys: total_energy after thermal_energy, potential_energy (gravity) last.
+        return {k: out[k] for k in totals}
 
     # --- running with schedules ---------------------------------------------------------------
     def run(self, t_end: float, callbacks=(), max_steps: int | None = None) -> bool:

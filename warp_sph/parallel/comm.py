@@ -87,6 +87,9 @@ class SerialComm:
     def allgather(self, value) -> list:
         return [value]
 
+    def allgatherv(self, array: np.ndarray) -> np.ndarray:
+        return np.array(array, copy=True)
+
     def bcast(self, value, root: int = 0):
         return value
 
@@ -150,6 +153,21 @@ class MPIComm:
 
     def allgather(self, value) -> list:
         return self.comm.allgather(value)
+
+    def allgatherv(self, array: np.ndarray) -> np.ndarray:
+        """Every rank's rows of `array` ((n_r, ...), the same dtype and row shape everywhere),
+        concatenated in rank order. Rows travel as one MPI datatype each (no 2 GiB limit on bytes)."""
+        array = np.ascontiguousarray(array)
+        counts = np.array(self.comm.allgather(int(array.shape[0])), dtype=np.int64)
+        out = np.empty((int(counts.sum()),) + array.shape[1:], dtype=array.dtype)
+        row_bytes = array.dtype.itemsize * int(np.prod(array.shape[1:], dtype=np.int64))
+        if row_bytes == 0 or len(out) == 0:
+            return out
+        record = self._record_type(row_bytes)
+        displacements = np.concatenate(([0], np.cumsum(counts)[:-1]))
+        self.comm.Allgatherv([array.view(np.uint8).reshape(-1), int(array.shape[0]), record],
+                             [out.view(np.uint8).reshape(-1), (counts, displacements), record])
+        return out
 
     def bcast(self, value, root: int = 0):
         return self.comm.bcast(value, root=root)

@@ -38,14 +38,16 @@ class HydroSolver:
     """Density, pressure, accelerations, entropy rates and signal velocities of a ParticleState."""
 
     def __init__(self, plan: RunPlan, domain: Domain, max_smoothing_length: float, particle_count: int, device,
-                 cells_per_radius: int = 1):
+                 cells_per_radius: int = 1, capacity: int | None = None):
+        """particle_count: the particles of the run (self-gravity sizes its sources by it); capacity:
+        the slots the grid hashes at first (default particle_count; it follows the state's)."""
         spec = plan.spec
         self.spec = spec
         self.cells_per_radius = cells_per_radius
         self.domain = domain
         self.device = device
         self.particle_count = particle_count
-        self.capacity = max(int(particle_count), 1)
+        self.capacity = max(int(particle_count if capacity is None else capacity), 1)
         """Slots the neighbour grid can hash (the state's capacity: owned particles and ghosts)."""
         self.halo = None
         """The parallel layer's hooks (None in one process): begin(state) and before_sweep(name, state)."""

@@ -77,6 +77,42 @@ def gravity_kernel(dimension: int, precision: str, external: str, self_gravity: 
 
 
 @functools.cache
+def gravity_block_kernel(dimension: int, precision: str, external: str, softening_kind: str):
+    """Self-gravity (and the external field) of a block of the sources: thread k is source offset + k.
+
+    On several processes the sources are every process's particles (gathered in process order) and
+    the block is this process's owned particles: the same sum over j != i as `gravity_kernel`, in
+    the order of the gathered sources."""
+    scalar = scalar_type(precision)
+    vec = vector_type(dimension, precision)
+    params_type = gravity_parameters_type(dimension, precision)
+    direct_sum = direct_sum_function(dimension, precision, softening_kind)
+    field = external_field_function(dimension, precision, external)
+    has_external = external != "none"
+    zero, half = scalar(0.0), scalar(0.5)
+
+    @wp.kernel(module="unique", enable_backward=False)
+    def add_gravity_block(
+        params: params_type, offset: int, count: int, source_position: wp.array(dtype=vec),
+        source_mass: wp.array(dtype=scalar), acceleration: wp.array(dtype=vec), potential: wp.array(dtype=scalar),
+        energy: wp.array(dtype=scalar),
+    ):
+        k = wp.tid()
+        i = offset + k
+        phi_self, a = direct_sum(params, i, count, source_position, source_mass)
+        phi_ext = zero
+        if wp.static(has_external):
+            a_ext, phi_e = field(params, source_position[i])
+            a += a_ext
+            phi_ext = phi_e
+        acceleration[k] = acceleration[k] + a
+        potential[k] = phi_self + phi_ext
+        energy[k] = half * phi_self + phi_ext
+
+    return add_gravity_block
+
+
+@functools.cache
 def sampled_direct_kernel(dimension: int, precision: str, softening_kind: str):
     """Exact self-gravity (acceleration, potential) at a subset of the particles, by direct summation.
 

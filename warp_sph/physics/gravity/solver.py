@@ -8,7 +8,7 @@ nothing of the tree.
 import warp as wp
 
 from ...precision import scalar_type, vector_type
-from .direct import gravity_kernel
+from .direct import gravity_block_kernel, gravity_kernel
 from .shared import GravityConfig, GravitySpec, gravity_parameters_type, gravity_time_step_kernel
 from .tree import TreeGravity
 
@@ -26,6 +26,7 @@ class GravitySolver:
         self.key = key
         self.device = device
         self.dimension = dimension
+        self.precision = precision
         scalar = scalar_type(precision)
         vec = vector_type(dimension, precision)
         params = gravity_parameters_type(dimension, precision)()
@@ -52,6 +53,21 @@ class GravitySolver:
         wp.launch(self._kernel, dim=state.particle_count,
                   inputs=[self.params, state.particle_count, state.position, state.mass],
                   outputs=[state.acceleration, state.gravity_potential, state.gravity_energy], device=self.device)
+
+    def apply_block(self, state, source_position, source_mass, offset: int) -> None:
+        """Several processes: the self-gravity of this process's owned particles, sources offset ...
+        offset + owned - 1 of `source_position` / `source_mass` (every process's particles, in process
+        order), from all the sources; and the external field. Same kernels as `apply` otherwise."""
+        count = state.particle_count
+        if count == 0:
+            return
+        outputs = [state.acceleration, state.gravity_potential, state.gravity_energy]
+        if self.tree is not None:
+            self.tree.apply_block(self.params, source_position, source_mass, offset, count, *outputs)
+            return
+        kernel = gravity_block_kernel(self.dimension, self.precision, self.key.external, self.key.softening_kind)
+        wp.launch(kernel, dim=count, inputs=[self.params, int(offset), int(source_position.shape[0]), source_position,
+                                            source_mass], outputs=outputs, device=self.device)
 
     def reduce_time_step(self, state, candidate) -> None:
         wp.launch(self._time_step, dim=state.particle_count,

@@ -366,8 +366,13 @@ def tree_build_kernels(dimension: int, precision: str):
 
 
 @functools.cache
-def tree_traversal_kernel(dimension: int, precision: str, softening_kind: str, external: str, quadrupole: bool = True):
-    """One thread per particle (in key order): walk the tree, add the self-gravity and the external field."""
+def tree_traversal_kernel(dimension: int, precision: str, softening_kind: str, external: str, quadrupole: bool = True,
+                          block: bool = False):
+    """One thread per particle (in key order): walk the tree, add the self-gravity and the external field.
+
+    block: thread k computes particle offset + k of the tree's particles (found through `slot`, the
+    inverse of the key order) and writes output k: on several processes the tree holds every
+    process's particles and each process computes its own block."""
     scalar = scalar_type(precision)
     vec = vector_type(dimension, precision)
     mat = wp.types.matrix(shape=(dimension, dimension), dtype=scalar)
@@ -387,9 +392,13 @@ def tree_traversal_kernel(dimension: int, precision: str, softening_kind: str, e
         node_left: wp.array(dtype=wp.int32), rope: wp.array(dtype=wp.int32), node_com: wp.array(dtype=vec),
         node_mass: wp.array(dtype=scalar), node_open2: wp.array(dtype=scalar), node_quad: wp.array(dtype=mat),
         acceleration: wp.array(dtype=vec), potential: wp.array(dtype=scalar), energy: wp.array(dtype=scalar),
+        slot: wp.array(dtype=wp.int32), offset: int,
     ):
         s = wp.tid()
         i = order[s]
+        if wp.static(block):
+            i = s
+            s = slot[offset + i]
         x = sorted_position[s]
         G = params.G
         eps = params.softening
@@ -450,6 +459,16 @@ def tree_traversal_kernel(dimension: int, precision: str, softening_kind: str, e
     return traverse_tree
 
 
+@functools.cache
+def _slot_kernel():
+    @wp.kernel(module="unique", enable_backward=False)
+    def slot_of(order: wp.array(dtype=wp.int32), slot: wp.array(dtype=wp.int32)):
+        s = wp.tid()
+        slot[order[s]] = s
+
+    return slot_of
+
+
 class TreeGravity:
     """The Barnes-Hut tree's arrays (capacity = particle count, allocated once) and its launches."""
 
@@ -490,7 +509,9 @@ class TreeGravity:
         (self._reset_bounds, self._reduce_bounds, self._compute_keys, self._gather,
          self._build_nodes) = tree_build_kernels(dimension, precision)
         self._traverse = tree_traversal_kernel(dimension, precision, softening_kind, external, bool(quadrupole))
+        self._block_arguments = (dimension, precision, softening_kind, external, bool(quadrupole))
         self._bounds_threads = max(1, min(n, _BOUNDS_THREADS))
+        self.slot = None
 
     def build(self, position, mass) -> None:
         """Rebuild the tree from the current positions and masses (device work only)."""
@@ -521,7 +542,23 @@ class TreeGravity:
         wp.launch(self._traverse, dim=n,
                   inputs=[params, n, self.order, self.sorted_position, self.sorted_mass, self.node_range,
                           self.node_left, self.rope, self.node_com, self.node_mass, self.node_open2, self.node_quad],
-                  outputs=[state.acceleration, state.gravity_potential, state.gravity_energy], device=self.device)
+                  outputs=[state.acceleration, state.gravity_potential, state.gravity_energy, None, 0],
+                  device=self.device)
+
+    def apply_block(self, params, position, mass, offset: int, count: int, acceleration, potential, energy) -> None:
+        """Build the tree over all of `position`, `mass` (its particle_count sources) and add the
+        self-gravity of sources offset ... offset + count - 1 to acceleration[0 ... count - 1]."""
+        n = self.particle_count
+        if n == 0 or count == 0:
+            return
+        self.build(position, mass)
+        if self.slot is None:
+            self.slot = wp.zeros(n, dtype=wp.int32, device=self.device)
+        wp.launch(_slot_kernel(), dim=n, inputs=[self.order], outputs=[self.slot], device=self.device)
+        wp.launch(tree_traversal_kernel(*self._block_arguments, block=True), dim=int(count),
+                  inputs=[params, n, self.order, self.sorted_position, self.sorted_mass, self.node_range,
+                          self.node_left, self.rope, self.node_com, self.node_mass, self.node_open2, self.node_quad],
+                  outputs=[acceleration, potential, energy, self.slot, int(offset)], device=self.device)
 
     def memory_bytes(self) -> int:
         arrays = [getattr(self, name) for name in vars(self)]
