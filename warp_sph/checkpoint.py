@@ -17,6 +17,14 @@ checkpoints. Members:
                              output index, output interval, initial totals, momentum scale, the
                              resolved config as TOML text, versions, wall time)
 
+A run on several processes writes ``<run>/checkpoints/checkpoint_NNNNN/`` instead: one
+``rank_RRRRR.npz`` per process (the members above for its owned particles; the clock is the same
+everywhere) and, after all of them, ``manifest.json`` (rank 0, atomically: the process count, the
+pieces and their particle counts, the field types, ``simulation`` with the global particle count,
+``run``). A folder without a manifest is an unfinished checkpoint and is ignored. Any number of
+processes resumes it: process r of P' reads the pieces r, r + P', ... (one process reads all
+of them) and the parallel layer then decomposes and migrates; P' = P continues bitwise.
+
 When (the runner's schedule, OutputConfig.checkpoint_schedule in warp_sph.schedules): at host checks
 only (the host already holds the clock there; checkpoints never add stop times, so they never change
 the trajectory): after a snapshot by default (`output.checkpoint_interval` unset), or at the first
@@ -44,6 +52,7 @@ import io
 import json
 import os
 import re
+import shutil
 import sys
 import tomllib
 import zipfile
@@ -54,7 +63,7 @@ import numpy as np
 import tomli_w
 
 from .io.pvd import PvdCollection
-from .io.run_directory import PVD_NAME, SNAPSHOT_DIR, TOTALS_NAME, RunDirectory
+from .io.run_directory import PVD_NAME, SNAPSHOT_DIR, TOTALS_NAME, RunDirectory, remove_pieces
 from .io.vtk import TMP_MARKER, atomic_output
 from .schema import ConfigError
 
@@ -68,6 +77,9 @@ CHECKPOINT_DIR = "checkpoints"
 KEEP = 2
 FORMAT_VERSION = 1
 _NAME = re.compile(r"checkpoint_(\d{5,})\.npz")
+_FOLDER = re.compile(r"checkpoint_(\d{5,})")
+MANIFEST = "manifest.json"
+"""A parallel checkpoint's index of its pieces (the checkpoint exists once it does)."""
 
 RESUME_MAY_CHANGE = (
     "time.t_end",
@@ -102,7 +114,8 @@ def checkpoint_path(run_dir: str | os.PathLike, index: int) -> Path:
 
 
 def list_checkpoints(run_dir: str | os.PathLike) -> list[tuple[int, Path]]:
-    """(index, path) of the checkpoints in a run directory, oldest first."""
+    """(index, path) of the checkpoints in a run directory, oldest first: ``.npz`` files, and the
+    folders of parallel checkpoints that have their manifest."""
     folder = Path(run_dir) / CHECKPOINT_DIR
     found = []
     if folder.is_dir():
@@ -110,12 +123,26 @@ def list_checkpoints(run_dir: str | os.PathLike) -> list[tuple[int, Path]]:
             m = _NAME.fullmatch(p.name)
             if m and p.is_file():
                 found.append((int(m.group(1)), p))
+            m = _FOLDER.fullmatch(p.name)
+            if m and p.is_dir() and (p / MANIFEST).is_file():
+                found.append((int(m.group(1)), p))
     return sorted(found)
 
 
+def _remove(path: Path) -> None:
+    if path.is_dir() and not path.is_symlink():
+        shutil.rmtree(path, ignore_errors=True)
+    else:
+        with contextlib.suppress(FileNotFoundError):
+            path.unlink()
+
+
 def save_checkpoint(path: str | os.PathLike, sim, run: dict | None = None) -> Path:
-    """Write `sim`'s full state (and the runner's `run` info) to `path` atomically."""
+    """Write `sim`'s full state (and the runner's `run` info) to `path` atomically. On several
+    processes (collective) the folder `path` without its suffix, one piece per process."""
     path = Path(path)
+    if getattr(sim, "parallel", None) is not None:
+        return _save_pieces(path.with_suffix(""), sim, run)
     data = sim.state_dict()
     meta = {"format": FORMAT_VERSION, "simulation": data["scalars"], "run": dict(run or {})}
     members = dict(data["arrays"])
@@ -127,9 +154,82 @@ def save_checkpoint(path: str | os.PathLike, sim, run: dict | None = None) -> Pa
     return path
 
 
-def load_checkpoint(path: str | os.PathLike) -> Checkpoint:
-    """Read a checkpoint; ValueError if it is not one (or not this format)."""
+def _save_pieces(folder: Path, sim, run: dict | None) -> Path:
+    comm = sim.comm
+    data = sim.state_dict()
+    members = dict(data["arrays"])
+    members["meta"] = np.array(json.dumps({"format": FORMAT_VERSION, "rank": comm.rank, "ranks": comm.size},
+                                          allow_nan=True))
+    piece = folder / f"rank_{comm.rank:05d}.npz"
+    error = None
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        with atomic_output(piece) as tmp:
+            with open(tmp, "wb") as f:
+                np.savez(f, **members)
+    except OSError as err:
+        error = f"rank {comm.rank}: {err}"
+    outcome = comm.allgather((error, len(data["arrays"]["state/particle_id"])))
+    errors = [e for e, _ in outcome if e is not None]
+    if errors:
+        raise OSError(f"checkpoint {folder.name} not written: " + "; ".join(errors))
+    if comm.rank == 0:
+        fields = {name[len("state/"):]: [str(a.dtype), list(a.shape[1:])]
+                  for name, a in data["arrays"].items() if name.startswith("state/")}
+        manifest = {"format": FORMAT_VERSION, "ranks": comm.size,
+                    "pieces": [f"rank_{r:05d}.npz" for r in range(comm.size)], "counts": [c for _, c in outcome],
+                    "fields": fields, "simulation": data["scalars"], "run": dict(run or {})}
+        with atomic_output(folder / MANIFEST) as tmp:
+            tmp.write_text(json.dumps(manifest, indent=1, allow_nan=True), encoding="utf-8")
+    comm.barrier()
+    return folder
+
+
+def _load_pieces(folder: Path, comm=None) -> Checkpoint:
+    """A parallel checkpoint: the pieces this process takes (all of them without `comm`), concatenated."""
+    try:
+        manifest = json.loads((folder / MANIFEST).read_text(encoding="utf-8"))
+    except (OSError, ValueError) as err:
+        raise ValueError(f"{str(folder)!r} is not a readable checkpoint: {err}") from err
+    if manifest.get("format") != FORMAT_VERSION:
+        raise ValueError(f"{str(folder)!r}: checkpoint format {manifest.get('format')!r}, "
+                         f"this warp_sph reads {FORMAT_VERSION}")
+    pieces = list(manifest["pieces"])
+    mine = pieces if comm is None else pieces[comm.rank :: comm.size]
+    parts = []
+    for name in mine:
+        try:
+            with np.load(folder / name, allow_pickle=False) as z:
+                parts.append({key: z[key] for key in z.files if key != "meta"})
+        except (OSError, ValueError, EOFError, zipfile.BadZipFile) as err:
+            raise ValueError(f"{str(folder / name)!r} is not a readable checkpoint piece: {err}") from err
+    arrays = {}
+    for field, (dtype, shape) in manifest["fields"].items():
+        key = f"state/{field}"
+        arrays[key] = (np.concatenate([p[key] for p in parts]) if parts
+                       else np.zeros((0, *shape), dtype=np.dtype(dtype)))
+    reference = parts[0] if parts else None
+    if reference is None:  # a process with no piece (more processes than pieces) takes the first one's clock
+        with np.load(folder / pieces[0], allow_pickle=False) as z:
+            reference = {key: z[key] for key in z.files if key.startswith(("integrator/", "solver/"))}
+        reference["solver/h_status"] = np.zeros_like(reference["solver/h_status"])
+    for key in ("integrator/clock", "integrator/steps", "integrator/dt_candidate"):
+        arrays[key] = reference[key]
+    # Counters not yet read by the grid adaptation: the pieces' sum (0 at checkpoint times).
+    arrays["solver/h_status"] = (sum(p["solver/h_status"] for p in parts) if parts else reference["solver/h_status"])
+    scalars = dict(manifest["simulation"])
+    scalars["pieces"] = {"ranks": int(manifest["ranks"]), "read": mine, "counts": manifest["counts"]}
+    m = _FOLDER.fullmatch(folder.name)
+    index = int(m.group(1)) if m else int(manifest["run"].get("index", -1))
+    return Checkpoint(path=folder, index=index, state={"arrays": arrays, "scalars": scalars}, run=manifest["run"])
+
+
+def load_checkpoint(path: str | os.PathLike, comm=None) -> Checkpoint:
+    """Read a checkpoint; ValueError if it is not one (or not this format). A parallel checkpoint (a
+    folder) gives the pieces that process comm.rank takes (all of them without `comm`)."""
     path = Path(path)
+    if path.is_dir():
+        return _load_pieces(path, comm)
     try:
         with np.load(path, allow_pickle=False) as z:
             members = {name: z[name] for name in z.files}
@@ -147,13 +247,24 @@ def load_checkpoint(path: str | os.PathLike) -> Checkpoint:
                       run=meta["run"])
 
 
-def latest_checkpoint(run_dir: str | os.PathLike, warn=None) -> Checkpoint | None:
-    """The newest checkpoint that loads (unreadable ones are skipped, warning on `warn`, default stderr), or None."""
+def latest_checkpoint(run_dir: str | os.PathLike, warn=None, comm=None) -> Checkpoint | None:
+    """The newest checkpoint that loads (unreadable ones are skipped, warning on `warn`, default stderr), or None.
+
+    comm: the processes resuming it (each reads its pieces of a parallel checkpoint); they agree on
+    the checkpoint: one that some process cannot read is skipped by all."""
     for _, path in reversed(list_checkpoints(run_dir)):
+        error = None
         try:
-            return load_checkpoint(path)
+            checkpoint = load_checkpoint(path, comm)
         except (ValueError, KeyError) as err:
-            print(f"warp-sph: warning: skipping checkpoint {path.name}: {err}", file=warn or sys.stderr)
+            checkpoint, error = None, str(err)
+        if comm is not None and comm.size > 1:
+            errors = [e for e in comm.allgather(error) if e is not None]
+            error = errors[0] if errors else None
+        if error is None:
+            return checkpoint
+        if comm is None or comm.rank == 0:
+            print(f"warp-sph: warning: skipping checkpoint {path.name}: {error}", file=warn or sys.stderr)
     return None
 
 
@@ -172,10 +283,12 @@ class CheckpointWriter:
         path = save_checkpoint(checkpoint_path(self.run_dir, index), sim, {**run, "index": index})
         self.next_index = index + 1
         self.written.append(path)
-        # Only after the new one is in place: there is always a whole checkpoint on disk.
-        for _, old in list_checkpoints(self.run_dir)[: -self.keep]:
-            with contextlib.suppress(FileNotFoundError):
-                old.unlink()
+        # Only after the new one is in place: there is always a whole checkpoint on disk. On several
+        # processes rank 0 rotates (save_checkpoint returned after every piece was written).
+        comm = getattr(sim, "comm", None)
+        if comm is None or comm.rank == 0:
+            for _, old in list_checkpoints(self.run_dir)[: -self.keep]:
+                _remove(old)
         return path
 
     def current(self) -> list[Path]:
@@ -187,11 +300,15 @@ def remove_checkpoints(run_dir: str | os.PathLike, after_index: int = -1) -> Non
     folder = Path(run_dir) / CHECKPOINT_DIR
     for index, path in list_checkpoints(run_dir):
         if index > after_index:
-            path.unlink()
+            _remove(path)
     if folder.is_dir():
         for p in folder.glob(f".*{TMP_MARKER}*"):
             with contextlib.suppress(FileNotFoundError):
                 p.unlink()
+        for p in folder.iterdir():  # parallel checkpoints a killed run left without their manifest
+            m = _FOLDER.fullmatch(p.name)
+            if m and p.is_dir() and not (p / MANIFEST).is_file() and int(m.group(1)) > after_index:
+                _remove(p)
         if after_index < 0 and not any(folder.iterdir()):
             folder.rmdir()
 
@@ -314,6 +431,7 @@ def reopen_run_directory(path: str | os.PathLike, checkpoint: Checkpoint) -> Run
             m = re.fullmatch(r"snapshot_(\d+)\.vtp", p.name)
             if m and int(m.group(1)) >= snapshots:
                 p.unlink()
+        remove_pieces(snap_dir, from_index=snapshots)
     for folder in (path, snap_dir):
         if folder.is_dir():
             for p in folder.glob(f".*{TMP_MARKER}*"):

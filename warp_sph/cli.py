@@ -1,7 +1,8 @@
 """The `warp-sph` command line.
 
     warp-sph run CONFIG [--out DIR] [--device cpu|cuda:0] [--precision float32|float64]
-                        [--set KEY=VALUE]... [--max-steps N] [--no-output] [--overwrite]
+                        [--set KEY=VALUE]... [--max-steps N] [--no-output] [--overwrite] [--mpi]
+    mpiexec -n 4 warp-sph run CONFIG ...          the same run on 4 processes (warp_sph.parallel)
     warp-sph check CONFIG [--set KEY=VALUE]...     validate, print the resolved config and what it compiles
     warp-sph scenes                                 list the scene types
     warp-sph plot RUN_DIR [--field F] [--snapshots all|last|few|I,J] [--movie] [--out DIR]
@@ -10,6 +11,8 @@
     warp-sph docs [--out FILE] [--check]            regenerate docs/config_reference.md from the schema
 
 Exit codes: 0 success, 2 bad config or arguments, 3 the state became non-finite (the run stopped).
+On several processes every process exits with the same code; an unexpected error on one of them
+aborts all (MPI_Abort, exit code 1) instead of leaving the others waiting.
 """
 
 from __future__ import annotations
@@ -42,6 +45,9 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--resume", metavar="RUN_DIR",
                      help="continue RUN_DIR from its last checkpoint; CONFIG must resolve to the run's config "
                           "(RUN_DIR/config.toml continues it as started; time.t_end may grow)")
+    run.add_argument("--mpi", action="store_true",
+                     help="use MPI (mpi4py) even if the launcher started one process; several processes are "
+                          "detected without it (mpiexec -n 4 warp-sph run ...)")
 
     check = sub.add_parser("check", help="validate a config and show what it will compile and allocate")
     config_arguments(check)
@@ -93,15 +99,23 @@ def main(argv: list[str] | None = None) -> int:
             raise ConfigError("--max-steps", args.max_steps, "must be >= 1")
         return _run(config, args)
     except ConfigError as err:
-        print(f"warp-sph: error: {err}", file=sys.stderr)
+        _error(f"warp-sph: error: {err}")
         return EXIT_BAD_CONFIG
     except FileExistsError as err:
-        print(f"warp-sph: error: {err}", file=sys.stderr)
+        _error(f"warp-sph: error: {err}")
         return EXIT_BAD_CONFIG
     except SetupError as err:
         # A valid config whose scene cannot be built (e.g. a periodic box too small for h).
-        print(f"warp-sph: error: {err}", file=sys.stderr)
+        _error(f"warp-sph: error: {err}")
         return EXIT_BAD_CONFIG
+
+
+def _error(message: str) -> None:
+    """Print an error on stderr; on several processes only the first prints (all raised it alike)."""
+    from .parallel.comm import launcher_rank
+
+    if launcher_rank() == 0:
+        print(message, file=sys.stderr)
 
 
 def _plot(args) -> int:
@@ -147,9 +161,14 @@ def _docs(args) -> int:
 
 
 def _run(config, args) -> int:
+    from .parallel.comm import install_abort_on_exception, world
     from .runner import run_config
     from .simulation import NonFiniteStateError
 
+    comm = world(force_mpi=args.mpi)
+    # An error that reaches the top on one process stops all of them (the others would wait in
+    # their next collective for ever); the errors handled here are raised on every process alike.
+    install_abort_on_exception(comm)
     try:
         summary = run_config(
             config,
@@ -159,14 +178,17 @@ def _run(config, args) -> int:
             max_steps=args.max_steps,
             log=None if args.quiet else sys.stdout,
             resume=args.resume,
+            comm=comm,
         )
     except NonFiniteStateError as err:
-        print(f"warp-sph: run stopped: {err}", file=sys.stderr)
+        if comm.rank == 0:
+            print(f"warp-sph: run stopped: {err}", file=sys.stderr)
         return EXIT_NON_FINITE
     from .progress import format_summary
 
-    for line in format_summary(summary):
-        print(line)
+    if comm.rank == 0:
+        for line in format_summary(summary):
+            print(line)
     return 0
 
 

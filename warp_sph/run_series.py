@@ -17,6 +17,10 @@ reads every ``.vtp`` that the ``.pvd`` lists, with the time the ``.pvd`` gives i
 own ``TimeValue`` is checked against it). ``run.dataset(i)`` gives snapshot ``i`` as the
 pyvista PolyData that ParaView sees.
 
+A run on several processes lists ``.pvtp`` snapshots (one piece per process): they read the same
+way, every piece together, with the particles sorted by ``particle_id`` as a one-process run
+writes them, so the two compare particle by particle; ``metadata["ranks"]`` says how many wrote it.
+
 The box (``run.domain``, a :class:`warp_sph.space.Domain`) comes from ``metadata.json`` (runs
 written by this version record it); for older runs it is rebuilt from ``config.toml`` by setting
 the scene up again, and is None when neither works (plots then frame the particles).
@@ -112,10 +116,13 @@ class RunSeries(Sequence):
             yield self._read(i)
 
     def _read(self, index: int) -> Snapshot:
-        from .io.vtk import read_snapshot
+        from .io.pvtp import read_any
 
         time, path = self._entries[index]
-        positions, data, file_time = read_snapshot(path)
+        positions, data, file_time = read_any(path)
+        if path.suffix == ".pvtp" and "particle_id" in data:  # pieces in process order: back to id order
+            order = np.argsort(data["particle_id"], kind="stable")
+            positions, data = positions[order], {name: a[order] for name, a in data.items()}
         if math.isfinite(file_time) and not math.isclose(file_time, time, rel_tol=1e-12, abs_tol=1e-300):
             raise RunReadError(f"{str(path)!r}: TimeValue {file_time!r} differs from its sim.pvd time {time!r}")
         d = self.dimension
@@ -124,9 +131,9 @@ class RunSeries(Sequence):
 
     def dataset(self, index: int):
         """Snapshot ``index`` as a pyvista PolyData (3D points, as ParaView reads it)."""
-        import pyvista as pv
+        from .io.pvtp import read_dataset
 
-        return pv.read(self._entries[index % len(self._entries)][1])
+        return read_dataset(self._entries[index % len(self._entries)][1])
 
     def field(self, name: str) -> list[np.ndarray]:
         """``name`` of every snapshot (reads them all)."""
@@ -166,9 +173,9 @@ class RunSeries(Sequence):
         recorded = self.metadata.get("domain")
         if isinstance(recorded, dict) and isinstance(recorded.get("lower"), list) and recorded["lower"]:
             return len(recorded["lower"])
-        from .io.vtk import read_snapshot
+        from .io.pvtp import read_any
 
-        positions, _, _ = read_snapshot(self._entries[0][1])
+        positions, _, _ = read_any(self._entries[0][1])
         if positions.shape[0] == 0:
             return 3
         if not np.any(positions[:, 2]):

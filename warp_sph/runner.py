@@ -1,5 +1,11 @@
 """Run a config end to end: build the scene, step it, write snapshots, the .pvd, the totals and
-restart checkpoints; show progress; resume from a checkpoint (see warp_sph.checkpoint)."""
+restart checkpoints; show progress; resume from a checkpoint (see warp_sph.checkpoint).
+
+On several processes (`comm`, e.g. `mpiexec -n 4 warp-sph run ...`) every process runs this
+function alike: rank 0 owns the run directory (config.toml, metadata.json with the rank count,
+totals.csv, sim.pvd) and prints, every rank writes its piece of each snapshot and checkpoint
+(warp_sph.parallel.output, warp_sph.checkpoint), and every decision is taken alike everywhere.
+"""
 
 from __future__ import annotations
 
@@ -15,6 +21,8 @@ import tomli_w
 import warp as wp
 
 from .config import Config
+from .parallel.comm import world
+from .parallel.output import shared_run_directory
 from .scenes import build_scene
 from .schedules import Callback, IterationInterval
 from .schema import ConfigError
@@ -67,10 +75,10 @@ def default_output_directory(config: Config) -> Path:
 
 
 def momentum_scale(sim: Simulation) -> float:
-    """sum_i m_i |v_i| (float64, on the host)."""
+    """sum_i m_i |v_i| (float64, on the host; over all processes)."""
     m = sim.get("mass", order="memory").astype(np.float64)
     v = sim.get("velocity", order="memory").astype(np.float64).reshape(len(m), -1)
-    return float(np.sum(m * np.linalg.norm(v, axis=1)))
+    return float(sim.allreduce(float(np.sum(m * np.linalg.norm(v, axis=1))), "sum"))
 
 
 def conservation_errors(initial: dict, final: dict, scale: float) -> dict[str, float]:
@@ -96,27 +104,33 @@ def run_config(
     log=sys.stdout,
     resume: str | Path | None = None,
     progress: str = "auto",
+    comm=None,
 ) -> RunSummary:
     """Run `config`; `log` gets the progress (a bar on a terminal, else a line per snapshot; None: nothing).
 
     resume: a run directory to continue from its last checkpoint (see warp_sph.checkpoint); without a
     checkpoint the run starts again from t = 0 in that directory. max_steps counts from t = 0.
     progress: "auto" (bar if `log` is a terminal), "bar", "lines" or "off".
+    comm: the processes of the run (default warp_sph.parallel.world()); only rank 0 logs.
     """
     from . import __version__
     from . import checkpoint as ckpt
     from .progress import RunProgress
 
+    comm = world() if comm is None else comm
+    root = comm.rank == 0
+    if not root:
+        log = None
     checkpoint = None
     if resume is not None:
-        checkpoint = _open_resume(config, resume, output_directory, write_output, overwrite)
+        checkpoint = _open_resume(config, resume, output_directory, write_output, overwrite, comm)
         output_directory = resume
         overwrite = checkpoint is None  # no checkpoint: start again in that directory
 
     # Everything that can fail on the input happens before the run directory is touched.
     try:
         scene = build_scene(config)
-        sim = Simulation(scene.initial_conditions, config, scene=scene, keep_last_good=write_output)
+        sim = Simulation(scene.initial_conditions, config, scene=scene, keep_last_good=write_output, comm=comm)
     except ConfigError:
         raise
     except ValueError as err:
@@ -144,17 +158,23 @@ def run_config(
 
         path = Path(output_directory or default_output_directory(config))
         if checkpoint is None:
-            run_dir = RunDirectory(path, overwrite=overwrite)
-            ckpt.remove_checkpoints(run_dir.path)  # --overwrite keeps no stale checkpoint to resume from
+            def make():
+                made = RunDirectory(path, overwrite=overwrite)
+                ckpt.remove_checkpoints(made.path)  # --overwrite keeps no stale checkpoint to resume from
+                return made
         else:
             previous = {}
             try:
                 previous = json.loads((path / METADATA_NAME).read_text())
             except (OSError, ValueError):
                 pass
-            run_dir = ckpt.reopen_run_directory(path, checkpoint)
             metadata["created"] = previous.get("created")
             metadata["resumes"] = list(previous.get("resumes", [])) + [ckpt.resume_record(checkpoint)]
+
+            def make():
+                return ckpt.reopen_run_directory(path, checkpoint)
+        # Rank 0 makes (or cuts back) the directory; its error, if any, is raised on every rank.
+        run_dir = shared_run_directory(comm, path, make)
         run_dir.write_config(config.to_dict())
         metadata = {
             **{k: v for k, v in metadata.items() if v is not None},
@@ -164,19 +184,22 @@ def run_config(
             "device_name": sim.device.name,
             "precision": config.run.precision,
             "scene": config.scene_type,
-            "particle_count": sim.state.particle_count,
+            "particle_count": sim.particle_total,
+            "ranks": comm.size,
             "integrator": sim.integrator.scheme,
             "compiled_terms": sim.spec.compiled_terms,
             # The box, for readers of the run (warp_sph.read_run, the maps of `warp-sph plot`).
             "domain": domain_record(scene.initial_conditions.domain),
         }
+        if sim.parallel is not None:
+            metadata["devices"] = [str(d) for d in comm.allgather(str(sim.device))]
         run_dir.write_metadata(metadata)
 
     writer = None if run_dir is None else ckpt.CheckpointWriter(run_dir.path, next_index=start_index)
     last_written = [sim.time if checkpoint is not None else None]
     start = wallclock.perf_counter()
     start_time, start_step = sim.time, sim.step_count
-    display = RunProgress(log, progress, config.time.t_end, sim.state.particle_count, start_time, start_step)
+    display = RunProgress(log, progress, config.time.t_end, sim.particle_total, start_time, start_step)
 
     def save_checkpoint(s: Simulation):
         writer.save(s, {
@@ -198,7 +221,8 @@ def run_config(
         if last_written[0] is not None and s.time <= last_written[0]:
             return  # e.g. resumed with --max-steps already reached: this time is on disk
         if run_dir is not None:
-            run_dir.write_snapshot(snapshots, s.time, s.get("position"), s.snapshot_fields())
+            positions, fields = s.snapshot()  # this process's particles (all of them in one process)
+            run_dir.write_snapshot(snapshots, s.time, positions, fields)
             run_dir.append_totals({"time": s.time, "step": s.step_count, **s.totals()})
             label = f"snapshot {snapshots:4d}"
             last_written[0] = s.time
@@ -258,7 +282,7 @@ def run_config(
         steps=sim.step_count,
         time=sim.time,
         wall_seconds=wall,
-        particle_count=sim.state.particle_count,
+        particle_count=sim.particle_total,
         snapshots=snapshots,
         output_directory=None if run_dir is None else run_dir.path,
         completed=completed,
@@ -276,7 +300,7 @@ def run_config(
     )
 
 
-def _open_resume(config: Config, resume, output_directory, write_output: bool, overwrite: bool):
+def _open_resume(config: Config, resume, output_directory, write_output: bool, overwrite: bool, comm=None):
     """Check the --resume arguments and the run directory; the checkpoint to continue from, or None."""
     from . import checkpoint as ckpt
     from .io.run_directory import CONFIG_NAME
@@ -293,9 +317,10 @@ def _open_resume(config: Config, resume, output_directory, write_output: bool, o
     if not (path / CONFIG_NAME).is_file():
         raise ConfigError("--resume", str(resume), "", message=f"--resume {resume}: not a run directory written "
                           f"by `warp-sph run` (no {CONFIG_NAME})")
-    checkpoint = ckpt.latest_checkpoint(path)
+    checkpoint = ckpt.latest_checkpoint(path, comm=comm)
     if checkpoint is None:
-        print(f"warp-sph: note: no checkpoint in {path}: starting again from t = 0", file=sys.stderr)
+        if comm is None or comm.rank == 0:
+            print(f"warp-sph: note: no checkpoint in {path}: starting again from t = 0", file=sys.stderr)
         return None
     ckpt.check_resumable(checkpoint, config)
     return checkpoint

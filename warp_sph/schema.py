@@ -100,6 +100,14 @@ class ConfigError(ValueError):
             message = f"config key '{key}' = {_show(value)}: {allowed}"
         super().__init__(message)
 
+    def __reduce__(self):
+        # Picklable, so that a run on several processes raises rank 0's error on every rank.
+        return (_config_error, (self.key, self.value, self.allowed, str(self)))
+
+
+def _config_error(key, value, allowed, message):
+    return ConfigError(key, value, allowed, message=message)
+
 
 def _show(value: Any) -> str:
     text = repr(value)

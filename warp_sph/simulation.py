@@ -400,8 +400,10 @@ class Simulation(Engine):
         "arrays": every allocated state array in memory order ("state/<field>"), the device clock,
         step counter, dt candidate and adaptive-h status; "scalars": the host clock, the integrator's
         launched steps (sort cadence) and derived-fields flag, the neighbour-grid h cap and the layout.
+        On several processes: this process's owned particles, its halo plan and reference positions
+        ("parallel/..."), the global particle count and the decomposition ("parallel").
         """
-        arrays = {f"state/{name}": getattr(self.state, name).numpy().copy() for name in self.layout.field_names}
+        arrays = {f"state/{name}": self.state.get_field(name) for name in self.layout.field_names}
         arrays["integrator/clock"] = self.integrator.clock.numpy().copy()
         arrays["integrator/steps"] = self.integrator.steps.numpy().copy()
         arrays["integrator/dt_candidate"] = self.integrator.dt_candidate.numpy().copy()
@@ -413,17 +415,25 @@ class Simulation(Engine):
             "h_cap": float(self.solver.h_cap), "h_cap_hits": int(self.solver.h_cap_hits),
             "h_unconverged": int(self.solver.h_unconverged),
             "scheme": self.integrator.scheme, "fields": list(self.layout.field_names),
-            "particle_count": self.state.particle_count, "dimension": self.dimension,
+            "particle_count": self.particle_total, "dimension": self.dimension,
             "precision": self.config.run.precision,
             "domain": [list(map(float, self.domain.lower)), list(map(float, self.domain.upper)),
                        list(map(bool, self.domain.periodic))],
         }
+        if self.parallel is not None:
+            plan_arrays, scalars["parallel"] = self.parallel.state_dict(self.state)
+            arrays.update(plan_arrays)
         return {"arrays": arrays, "scalars": scalars}
 
     def load_state_dict(self, data: dict):
-        """Put back a `state_dict()` (of a Simulation built from the same config); ValueError if it cannot fit."""
+        """Put back a `state_dict()` (of a Simulation built from the same config); ValueError if it cannot fit.
+
+        On several processes (collective) `data` holds this process's share of the particles (any
+        share: warp_sph.checkpoint gives each process some pieces of a parallel checkpoint, or all of
+        a serial one to the first); the parallel layer then decomposes and migrates them, or, when
+        the same number of processes wrote them, restores their plan and continues bit for bit."""
         arrays, scalars = data["arrays"], data["scalars"]
-        for key, expected in (("particle_count", self.state.particle_count), ("dimension", self.dimension),
+        for key, expected in (("particle_count", self.particle_total), ("dimension", self.dimension),
                               ("precision", self.config.run.precision), ("scheme", self.integrator.scheme),
                               ("fields", list(self.layout.field_names)),
                               ("domain", [list(map(float, self.domain.lower)), list(map(float, self.domain.upper)),
@@ -432,6 +442,16 @@ class Simulation(Engine):
                 raise ValueError(f"checkpoint {key} = {scalars.get(key)!r} does not match this simulation's "
                                  f"{expected!r}")
         n, d = self.state.particle_count, self.dimension
+        same_processes = False
+        if self.parallel is not None:
+            n = len(arrays["state/particle_id"])
+            if int(self.allreduce(n, "sum")) != self.particle_total:
+                raise ValueError(f"checkpoint pieces hold {int(self.allreduce(n, 'sum'))} particles, "
+                                 f"the simulation {self.particle_total}")
+            pieces = scalars.get("pieces", {})
+            mine = (pieces.get("ranks") == self.comm.size and len(pieces.get("read", ())) == 1
+                    and "parallel/send_index" in arrays and "parallel" in scalars)
+            same_processes = bool(self.allreduce(int(mine), "min"))
         for name in self.layout.field_names:
             kind = self.layout.field(name).kind
             values = np.asarray(arrays[f"state/{name}"])
@@ -440,9 +460,18 @@ class Simulation(Engine):
             if values.dtype != dtype or values.shape != shape:
                 raise ValueError(f"checkpoint field {name}: {values.dtype} {values.shape}, expected {dtype} {shape}")
         with wp.ScopedDevice(self.device):
-            for name in self.layout.field_names:
-                target = getattr(self.state, name)
-                target.assign(wp.array(arrays[f"state/{name}"], dtype=target.dtype, device="cpu"))
+            if self.parallel is None:
+                for name in self.layout.field_names:
+                    target = getattr(self.state, name)
+                    target.assign(wp.array(arrays[f"state/{name}"], dtype=target.dtype, device="cpu"))
+            else:
+                self.state.set_counts(n, 0)
+                for name in self.layout.field_names:
+                    self.state.set_field(name, arrays[f"state/{name}"])
+                if same_processes:
+                    self.parallel.load_state_dict(self.state, arrays, scalars["parallel"])
+                else:
+                    self.parallel.request_rebuild(new_decomposition=True)
             for key, target in (("integrator/clock", self.integrator.clock),
                                 ("integrator/steps", self.integrator.steps),
                                 ("integrator/dt_candidate", self.integrator.dt_candidate),

@@ -19,7 +19,7 @@ import numpy as np
 
 from .vtk import atomic_output
 
-__all__ = ["VTK_TYPES", "array_descriptors", "read_pvtp", "write_pvtp"]
+__all__ = ["VTK_TYPES", "array_descriptors", "read_dataset", "read_any", "read_pvtp", "write_pvtp"]
 
 VTK_TYPES = {
     np.dtype(np.int8): "Int8", np.dtype(np.uint8): "UInt8", np.dtype(np.int16): "Int16",
@@ -79,20 +79,42 @@ def write_pvtp(path: str | os.PathLike, pieces: Sequence[str | os.PathLike], des
     return path
 
 
-def read_pvtp(path: str | os.PathLike) -> tuple[np.ndarray, dict[str, np.ndarray], float]:
-    """Read a ``.pvtp`` with VTK's XMLPPolyDataReader (pyvista's ``read`` has no .pvtp entry): every
-    piece's particles in piece order, as warp_sph.io.vtk.read_snapshot returns them."""
+def read_dataset(path: str | os.PathLike):
+    """A ``.vtp`` or ``.pvtp`` snapshot as the pyvista PolyData ParaView reads (a ``.pvtp`` through VTK's
+    XMLPPolyDataReader, which pyvista's ``read`` has no entry for: every piece, in piece order)."""
     import pyvista as pv
-    from vtkmodules.util.numpy_support import vtk_to_numpy
-    from vtkmodules.vtkIOXML import vtkXMLPPolyDataReader
 
     path = Path(path)
+    if path.suffix != ".pvtp":
+        return pv.read(path)
+    from vtkmodules.vtkIOXML import vtkXMLPPolyDataReader
+
     if not path.is_file():
         raise FileNotFoundError(f"no parallel snapshot {str(path)!r}")
     reader = vtkXMLPPolyDataReader()
     reader.SetFileName(str(path))
     reader.Update()
-    mesh = pv.wrap(reader.GetOutput())
+    return pv.wrap(reader.GetOutput())
+
+
+def read_any(path: str | os.PathLike) -> tuple[np.ndarray, dict[str, np.ndarray], float]:
+    """A ``.vtp`` (warp_sph.io.vtk.read_snapshot) or ``.pvtp`` (read_pvtp) snapshot."""
+    if Path(path).suffix == ".pvtp":
+        return read_pvtp(path)
+    from .vtk import read_snapshot
+
+    return read_snapshot(path)
+
+
+def read_pvtp(path: str | os.PathLike) -> tuple[np.ndarray, dict[str, np.ndarray], float]:
+    """Read a ``.pvtp`` with VTK's XMLPPolyDataReader (pyvista's ``read`` has no .pvtp entry): every
+    piece's particles in piece order, as warp_sph.io.vtk.read_snapshot returns them."""
+    from vtkmodules.util.numpy_support import vtk_to_numpy
+
+    path = Path(path)
+    if path.suffix != ".pvtp":
+        raise ValueError(f"parallel snapshot path must end in .pvtp; got {str(path)!r}")
+    mesh = read_dataset(path)
     pd = mesh.GetPointData()
     arrays = [pd.GetArray(i) for i in range(pd.GetNumberOfArrays())]
     point_data = {a.GetName(): np.array(vtk_to_numpy(a)) for a in arrays}

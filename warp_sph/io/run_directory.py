@@ -3,7 +3,9 @@
 Layout::
 
     <run>/sim.pvd                       time series index, open this in ParaView
-    <run>/snapshots/snapshot_00000.vtp  one file per output time
+    <run>/snapshots/snapshot_00000.vtp  one file per output time (a run on several processes:
+                                        snapshot_00000.pvtp over snapshot_00000/piece_RRRRR.vtp,
+                                        one piece per process, see warp_sph.parallel.output)
     <run>/config.toml                   the configuration the run used
     <run>/metadata.json                 versions, device, precision, git revision
     <run>/totals.csv                    one row of conserved totals per output
@@ -50,8 +52,8 @@ PLOT_DIR = "plots"
 PLOT_FILES = ("*.png", "*.gif")
 
 # Top-level glob patterns removed by overwrite=True. The snapshots/ folder is
-# cleaned of *.vtp (and temporaries), plots/ of PLOT_FILES; each is removed
-# only if that empties it.
+# cleaned of *.vtp, *.pvtp, the pieces snapshot_*/piece_*.vtp (and temporaries),
+# plots/ of PLOT_FILES; each is removed only if that empties it.
 OWNED_FILES = ("*.vtp", "*.pvd", CONFIG_NAME, METADATA_NAME, TOTALS_NAME, f".*{TMP_MARKER}*")
 
 
@@ -104,6 +106,25 @@ def _format_total(key: str, value: Any) -> str:
         raise ValueError(f"totals column {key!r}: value {value!r} is not a number") from None
 
 
+def remove_pieces(snapshot_dir: Path, from_index: int = 0) -> None:
+    """Remove the pieces (``snapshot_K/piece_*.vtp`` and temporaries) of parallel snapshots K >=
+    ``from_index`` and their ``.pvtp`` indexes; a piece folder goes only if that empties it."""
+    if not snapshot_dir.is_dir():
+        return
+    for folder in snapshot_dir.glob("snapshot_*"):
+        name = folder.name.removesuffix(".pvtp")
+        if not name[len("snapshot_"):].isdigit() or int(name[len("snapshot_"):]) < from_index:
+            continue
+        if folder.is_dir() and not folder.is_symlink():
+            for p in list(folder.glob("piece_*.vtp")) + list(folder.glob(f".*{TMP_MARKER}*")):
+                if p.is_symlink() or p.is_file():
+                    p.unlink()
+            if not any(folder.iterdir()):
+                folder.rmdir()
+        elif folder.suffix == ".pvtp" and folder.is_file():
+            folder.unlink()
+
+
 class RunDirectory:
     """Create (or, with ``overwrite=True``, clean and reuse) a run directory."""
 
@@ -130,7 +151,8 @@ class RunDirectory:
             for p in self._path.glob(pattern):
                 if p.is_symlink() or p.is_file():
                     p.unlink()
-        for folder, patterns in ((SNAPSHOT_DIR, ("*.vtp", f".*{TMP_MARKER}*")), (PLOT_DIR, PLOT_FILES)):
+        remove_pieces(self._path / SNAPSHOT_DIR)
+        for folder, patterns in ((SNAPSHOT_DIR, ("*.vtp", "*.pvtp", f".*{TMP_MARKER}*")), (PLOT_DIR, PLOT_FILES)):
             sub = self._path / folder
             if sub.is_dir() and not sub.is_symlink():
                 for pattern in patterns:

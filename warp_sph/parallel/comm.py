@@ -31,7 +31,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-__all__ = ["MPIComm", "SerialComm", "launcher_world_size", "select_device", "world"]
+__all__ = ["MPIComm", "SerialComm", "launcher_rank", "launcher_world_size", "select_device", "world"]
 
 # Environment variables in which launchers publish the world size to every rank.
 _SIZE_VARIABLES = ("PMI_SIZE", "OMPI_COMM_WORLD_SIZE", "MPI_LOCALNRANKS_WORLD", "PMIX_SIZE", "SLURM_NTASKS",
@@ -50,6 +50,15 @@ def launcher_world_size() -> int:
     if os.environ.get("SLURM_NTASKS", "").isdigit() and ("PMI_RANK" in os.environ or "SLURM_PROCID" in os.environ):
         return int(os.environ["SLURM_NTASKS"])
     return 1
+
+
+def launcher_rank() -> int:
+    """This process's rank as the MPI launcher announced it (0 without a launcher), without MPI."""
+    for name in ("PMI_RANK", "OMPI_COMM_WORLD_RANK", "PMIX_RANK", "MV2_COMM_WORLD_RANK"):
+        value = os.environ.get(name)
+        if value and value.isdigit():
+            return int(value)
+    return 0
 
 
 def world(force_mpi: bool = False):

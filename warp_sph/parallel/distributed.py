@@ -31,8 +31,8 @@ import warp as wp
 from ..physics.terms import SWEEPS
 from ..precision import vector_type
 from ..space import space_functions
-from .decomposition import REBALANCE_THRESHOLD, build_decomposition, needs_rebalance
-from .halo import HaloExchanger, build_halo_plan
+from .decomposition import REBALANCE_THRESHOLD, CellGrid, Decomposition, build_decomposition, needs_rebalance
+from .halo import HaloExchanger, HaloPlan, build_halo_plan
 from .migration import migrate
 
 __all__ = ["DEFAULT_SKIN", "DistributedParticles", "halo_fields", "share_of"]
@@ -228,6 +228,44 @@ class DistributedParticles:
         out = np.empty((total,) + all_values.shape[1:], dtype=all_values.dtype)
         out[all_ids] = all_values
         return out
+
+    # --- checkpoints --------------------------------------------------------------------------------
+    def state_dict(self, state) -> tuple[dict[str, np.ndarray], dict]:
+        """What a continuation on as many processes needs to take the same steps bit for bit: this
+        process's plan and reference positions (arrays), and the decomposition (the same everywhere)."""
+        plan = self.plan
+        arrays = {"parallel/reference": self._reference.numpy()[: state.owned_count].copy(),
+                  "parallel/peers": plan.peers, "parallel/send_counts": plan.send_counts,
+                  "parallel/recv_counts": plan.recv_counts, "parallel/send_index": plan.send_index}
+        grid = self.decomposition.grid
+        scalars = {"plan_radius": self.plan_radius, "rebuilds": self.rebuilds, "curve": self.decomposition.curve,
+                   "splitters": self.decomposition.splitters.tolist(), "loads": self.decomposition.loads.tolist(),
+                   "grid": {"lower": list(grid.lower), "width": list(grid.width), "counts": list(grid.counts),
+                            "periodic": list(grid.periodic), "bits": grid.bits}}
+        return arrays, scalars
+
+    def load_state_dict(self, state, arrays: dict, scalars: dict):
+        """Put back `state_dict()` after the state's owned particles were restored in the same order
+        (the same number of processes, each its own piece); the ghost slots fill at the next exchanges."""
+        g = scalars["grid"]
+        grid = CellGrid(tuple(g["lower"]), tuple(g["width"]), tuple(g["counts"]), tuple(map(bool, g["periodic"])),
+                        int(g["bits"]))
+        self.decomposition = Decomposition(grid, np.asarray(scalars["splitters"], dtype=np.int64), scalars["curve"],
+                                           np.asarray(scalars["loads"], dtype=np.int64))
+        self.plan = HaloPlan(self.comm.rank, float(scalars["plan_radius"]) * (1.0 + self.skin_factor),
+                             state.owned_count, *(np.asarray(arrays[f"parallel/{k}"], dtype=np.int64)
+                                                  for k in ("peers", "send_counts", "recv_counts", "send_index")))
+        self.plan_radius = float(scalars["plan_radius"])
+        self.rebuilds = int(scalars["rebuilds"])
+        state.set_counts(state.owned_count, self.plan.ghost_count)
+        if self._reference is None or self._reference.shape[0] < state.capacity:
+            self._reference = wp.empty(state.capacity, dtype=state.position.dtype, device=self.device)
+        reference = np.asarray(arrays["parallel/reference"])
+        if state.owned_count:
+            wp.copy(self._reference, wp.array(reference, dtype=self._reference.dtype, device="cpu"),
+                    count=state.owned_count)
+        self._force_rebuild = False
+        self._new_decomposition = False
 
     def counts(self, state) -> list[tuple[int, int]]:
         """(owned, ghosts) of every process."""

@@ -9,11 +9,16 @@ Every rank checks that all pieces carry the same arrays with the same types (all
 descriptors): a mismatch raises on every rank alike, never on one rank while the others wait. The
 index is written only after every piece is on disk (the allgather orders it), atomically, so a
 crash leaves the snapshots before it readable.
+
+`shared_run_directory` gives the runner one object with the interface of io.run_directory's
+RunDirectory on every rank: rank 0 owns the directory (config.toml, metadata.json, totals.csv,
+sim.pvd), every rank writes its piece of each snapshot.
 """
 
 from __future__ import annotations
 
 import os
+import pickle
 from collections.abc import Mapping
 from pathlib import Path
 
@@ -22,7 +27,7 @@ import numpy as np
 from ..io.pvtp import array_descriptors, write_pvtp
 from ..io.vtk import write_snapshot
 
-__all__ = ["piece_path", "write_parallel_snapshot"]
+__all__ = ["SharedRunDirectory", "piece_path", "shared_run_directory", "write_parallel_snapshot"]
 
 
 def piece_path(snapshot_dir: str | os.PathLike, index: int, rank: int) -> Path:
@@ -57,3 +62,84 @@ def write_parallel_snapshot(comm, snapshot_dir: str | os.PathLike, index: int, t
             pvd.add(time, index_path)
     comm.barrier()
     return index_path
+
+
+class _SharedPvd:
+    """sim.pvd as every rank sees it: rank 0's collection, its entries broadcast (collective)."""
+
+    def __init__(self, comm, pvd, path: Path):
+        self._comm = comm
+        self._pvd = pvd
+        self.path = path
+
+    def entries(self) -> list[tuple[float, str]]:
+        return self._comm.bcast(self._pvd.entries() if self._pvd is not None else None, root=0)
+
+
+class SharedRunDirectory:
+    """The run directory of a run on several processes, on every rank (see the module docstring).
+
+    Methods are called by all ranks alike: those of rank 0's files do nothing elsewhere, and
+    `write_snapshot` is collective (each rank its piece, rank 0 the ``.pvtp`` and the ``.pvd``)."""
+
+    def __init__(self, comm, path: Path, local):
+        self.comm = comm
+        self._path = Path(path).absolute()
+        self._local = local
+        """The RunDirectory on rank 0, None elsewhere."""
+        self._pvd = _SharedPvd(comm, None if local is None else local.pvd, self._path / "sim.pvd")
+
+    @property
+    def path(self) -> Path:
+        return self._path
+
+    @property
+    def pvd_path(self) -> Path:
+        return self._pvd.path
+
+    @property
+    def pvd(self) -> _SharedPvd:
+        return self._pvd
+
+    def write_config(self, config):
+        return None if self._local is None else self._local.write_config(config)
+
+    def write_metadata(self, info):
+        return None if self._local is None else self._local.write_metadata(info)
+
+    def append_totals(self, row) -> None:
+        if self._local is not None:
+            self._local.append_totals(row)
+
+    def write_snapshot(self, index: int, time: float, positions, point_data) -> Path:
+        """Collective: this rank's particles as its piece of snapshot `index`."""
+        return write_parallel_snapshot(self.comm, self._path / "snapshots", index, time, positions, point_data,
+                                       pvd=None if self._local is None else self._local.pvd)
+
+
+def picklable(error: BaseException) -> BaseException:
+    """`error` if it survives a pickle round trip (to be raised on other ranks), else a RuntimeError
+    with its type and message."""
+    try:
+        pickle.loads(pickle.dumps(error))
+        return error
+    except Exception:  # noqa: BLE001 - whatever stops the round trip
+        return RuntimeError(f"{type(error).__name__}: {error}")
+
+
+def shared_run_directory(comm, path, make):
+    """Collective: `make()` (a callable returning a RunDirectory) runs on rank 0; an error it raises
+    is raised on every rank alike (same type and message), so that no rank waits for the others.
+    Returns `make()`'s RunDirectory itself in one process, else a SharedRunDirectory."""
+    if comm.size == 1:
+        return make()
+    local, error = None, None
+    if comm.rank == 0:
+        try:
+            local = make()
+        except (OSError, ValueError) as exc:  # FileExistsError, ConfigError (a ValueError), ...
+            error = picklable(exc)
+    error = comm.bcast(error, root=0)
+    if error is not None:
+        raise error
+    return SharedRunDirectory(comm, Path(path), local)
