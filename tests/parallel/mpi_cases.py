@@ -289,7 +289,8 @@ def case_cost_weights(comm) -> list[str]:
 
 def case_device_exchange(comm) -> list[str]:
     """HaloExchanger on Warp arrays (CPU device) writes the same ghosts as the host exchange, after
-    the owned particles, for mixed field types (vec2d, float64, float32, int32)."""
+    the owned particles, for mixed field types (vec2d, float64, float32, int32); directly and through
+    host staging buffers (the path of a GPU without CUDA-aware MPI)."""
     import warp as wp
 
     wp.config.quiet = True
@@ -306,24 +307,29 @@ def case_device_exchange(comm) -> list[str]:
     n, g = plan.owned_count, plan.ghost_count
     types = {"position": wp.vec2d, "mass": wp.float64, "particle_id": wp.int32, "density": wp.float32,
              "velocity": wp.vec2d}
-    arrays = {}
-    for name, dtype in types.items():
-        values = np.asarray(owned[name])
-        shape = (n + g + 3,) + values.shape[1:]
-        full = np.full(shape, -1, dtype=values.dtype)
-        full[:n] = values
-        arrays[name] = wp.array(full, dtype=dtype, device="cpu")
-    exchanger = HaloExchanger(comm, arrays, names, "cpu")
-    for _ in range(2):  # the buffers are reused
-        exchanger.exchange(plan, arrays)
-    for name in names:
-        got = arrays[name].numpy()
-        if not np.array_equal(got[n : n + g], host[name]):
-            failures.append(f"device exchange: ghosts of {name} differ from the host exchange on rank {comm.rank}")
-        if not np.array_equal(got[:n], owned[name]) or not np.all(got[n + g :] == -1):
-            failures.append(f"device exchange: {name} written outside the ghost range on rank {comm.rank}")
-    if not np.all(arrays["velocity"].numpy()[n:] == -1):
-        failures.append("device exchange: a field not in the list was written")
+    for staged in (False, True):
+        arrays = {}
+        for name, dtype in types.items():
+            values = np.asarray(owned[name])
+            shape = (n + g + 3,) + values.shape[1:]
+            full = np.full(shape, -1, dtype=values.dtype)
+            full[:n] = values
+            arrays[name] = wp.array(full, dtype=dtype, device="cpu")
+        exchanger = HaloExchanger(comm, arrays, names, "cpu", staged=staged)
+        how = "staged" if staged else "direct"
+        if exchanger._buffer(None, 1).direct == staged:
+            failures.append(f"device exchange: the {how} exchanger does not take the {how} path")
+        for _ in range(2):  # the buffers are reused
+            exchanger.exchange(plan, arrays)
+        for name in names:
+            got = arrays[name].numpy()
+            if not np.array_equal(got[n : n + g], host[name]):
+                failures.append(f"device exchange ({how}): ghosts of {name} differ from the host exchange on rank "
+                                f"{comm.rank}")
+            if not np.array_equal(got[:n], owned[name]) or not np.all(got[n + g :] == -1):
+                failures.append(f"device exchange ({how}): {name} written outside the ghost range on rank {comm.rank}")
+        if not np.all(arrays["velocity"].numpy()[n:] == -1):
+            failures.append(f"device exchange ({how}): a field not in the list was written")
     return failures
 
 

@@ -19,10 +19,13 @@ process would advance all of it (docs/parallel.md):
 
 Every method is collective unless it says otherwise: all processes call it in the same order.
 Times spent exchanging halos, migrating (and planning) and reducing are kept in `timers`.
+WARP_SPH_HALO_STAGED=1 sends halos through host staging buffers even where MPI could take the
+device buffers (the path of GPUs without CUDA-aware MPI; the CPU tests run it with this).
 """
 
 
 import functools
+import os
 import time as wallclock
 
 import numpy as np
@@ -39,6 +42,14 @@ __all__ = ["DEFAULT_SKIN", "DistributedParticles", "halo_fields", "share_of"]
 
 DEFAULT_SKIN = 0.5
 """Skin / interaction radius: larger skins rebuild less often but exchange more ghosts."""
+
+CELLS_PER_PROCESS_AXIS = 4
+"""The decomposition's cells are at most the halo radius wide and narrower where that would leave
+fewer than this many cells per process along the widest axis (4 P^(1/d) cells): a domain is a
+whole number of cells, so few wide cells balance badly (small runs with a large h)."""
+
+MAX_CELL_DIVISIONS = 4
+"""Cells are at least halo radius / this: the halo search visits (2k + 1)^d stencil cells."""
 
 
 def halo_fields(layout) -> dict[str, tuple[str, ...]]:
@@ -86,6 +97,7 @@ class DistributedParticles:
         self.skin_factor = float(skin_factor)
         self.threshold = float(rebalance_threshold)
         self.curve = curve
+        self.staged = os.environ.get("WARP_SPH_HALO_STAGED") == "1"
         self.exchange_names = halo_fields(layout)
         # What follows a particle to its new owner: the persistent fields, and with RK2 the
         # start-of-step copies (a rebuild in the middle of a step, before the corrector reads them).
@@ -133,14 +145,27 @@ class DistributedParticles:
         if self.decomposition is None or self._new_decomposition or needs_rebalance(
                 self.comm, len(fields["position"]), self.threshold):
             self.rebalances += self.decomposition is not None
-            self.decomposition = build_decomposition(self.comm, fields["position"], self.domain, self.halo_radius,
-                                                     curve=self.curve)
+            self.decomposition = build_decomposition(self.comm, fields["position"], self.domain,
+                                                     self._cell_size(fields["position"]), curve=self.curve)
             self._new_decomposition = False
         owned = migrate(self.comm, self.decomposition, fields)
         self.plan = build_halo_plan(self.comm, self.decomposition, owned["position"], self.halo_radius)
         self.rebuilds += 1
         self.timers["migration"] += wallclock.perf_counter() - start
         return owned, self.plan.ghost_count
+
+    def _cell_size(self, positions: np.ndarray) -> float:
+        """The decomposition's cell width: the halo radius, or a whole fraction of it (see
+        CELLS_PER_PROCESS_AXIS)."""
+        d = self.domain.dimension
+        x = np.asarray(positions, dtype=np.float64).reshape(-1, d)
+        lo = self.comm.allreduce(x.min(axis=0) if len(x) else np.full(d, np.inf), "min")
+        hi = self.comm.allreduce(x.max(axis=0) if len(x) else np.full(d, -np.inf), "max")
+        extent = max((self.domain.lengths[a] if self.domain.periodic[a] else float(hi[a] - lo[a])) for a in range(d))
+        wanted = CELLS_PER_PROCESS_AXIS * self.comm.size ** (1.0 / d)
+        radius = self.halo_radius
+        divisions = int(np.clip(np.ceil(wanted * radius / extent), 1, MAX_CELL_DIVISIONS)) if extent > 0 else 1
+        return radius / divisions
 
     def attach(self, state, owned: dict[str, np.ndarray]):
         """Put the owned particles of `distribute` into `state` (resized for them and the plan's ghosts)."""
@@ -198,7 +223,8 @@ class DistributedParticles:
         arrays = state.arrays()
         exchanger = self._exchangers.get(sweep)
         if exchanger is None:
-            exchanger = self._exchangers[sweep] = HaloExchanger(self.comm, arrays, names, self.device)
+            exchanger = self._exchangers[sweep] = HaloExchanger(self.comm, arrays, names, self.device,
+                                                                staged=self.staged)
         exchanger.exchange(self.plan, arrays)
         self.timers["exchange"] += wallclock.perf_counter() - start
 

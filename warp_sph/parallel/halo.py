@@ -168,8 +168,11 @@ class HaloExchanger:
     `headroom`), so the arrays MPI and the kernels see stay put while plans keep their size.
     """
 
-    def __init__(self, comm, arrays: Mapping[str, wp.array], names: Sequence[str], device, headroom: float = 1.25):
+    def __init__(self, comm, arrays: Mapping[str, wp.array], names: Sequence[str], device, headroom: float = 1.25,
+                 staged: bool = False):
+        """staged: through host buffers even where MPI could take the device buffer (records.DeviceRecords)."""
         self.comm = comm
+        self.staged = bool(staged)
         self.names = tuple(names)
         self.device = wp.get_device(device)
         self.layout = RecordLayout.from_arrays(arrays, self.names)
@@ -182,7 +185,7 @@ class HaloExchanger:
         if current is not None and current.capacity >= count:
             return current
         capacity = max(int(count * self.headroom), 16)
-        return DeviceRecords(self.layout, capacity, self.device, self.warp_types, self.comm.cuda_aware)
+        return DeviceRecords(self.layout, capacity, self.device, self.warp_types, self.comm.cuda_aware, self.staged)
 
     def exchange(self, plan: HaloPlan, arrays: Mapping[str, wp.array]):
         ghosts = plan.ghost_count

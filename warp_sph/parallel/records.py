@@ -112,7 +112,9 @@ class DeviceRecords:
     """
 
     def __init__(self, layout: RecordLayout, capacity: int, device, warp_types: Mapping[str, object],
-                 cuda_aware: bool = False):
+                 cuda_aware: bool = False, staged: bool = False):
+        """staged: copy through a host buffer even where MPI could read the buffer itself (the path a
+        CUDA device without CUDA-aware MPI takes, so that the CPU tests run its copies too)."""
         self.layout = layout
         self.device = wp.get_device(device)
         self.capacity = max(int(capacity), 1)
@@ -123,16 +125,18 @@ class DeviceRecords:
                            shape=(self.capacity,), strides=(layout.itemsize,), device=self.device)
             for name in layout.names
         }
-        self.direct = not self.device.is_cuda or cuda_aware
+        self.direct = (not self.device.is_cuda or cuda_aware) and not staged
         self.staging = None
         if not self.direct:
-            self.staging = wp.empty(self.capacity * layout.itemsize, dtype=wp.uint8, device="cpu", pinned=True)
+            # Page-locked for a CUDA device: the copies then run at full PCIe speed.
+            self.staging = wp.empty(self.capacity * layout.itemsize, dtype=wp.uint8, device="cpu",
+                                    pinned=self.device.is_cuda)
 
     def message_buffer(self):
         """The object MPI transfers: numpy bytes on the host, a device array when CUDA-aware."""
-        if self.device.is_cpu:
-            return self.buffer.numpy()
-        return self.buffer if self.direct else self.staging.numpy()
+        if not self.direct:
+            return self.staging.numpy()
+        return self.buffer.numpy() if self.device.is_cpu else self.buffer
 
     def to_host(self, count: int):
         if self.staging is not None and count:
