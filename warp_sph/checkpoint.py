@@ -215,6 +215,8 @@ def _load_pieces(folder: Path, comm=None) -> Checkpoint:
         reference["solver/h_status"] = np.zeros_like(reference["solver/h_status"])
     for key in ("integrator/clock", "integrator/steps", "integrator/dt_candidate"):
         arrays[key] = reference[key]
+    if len(parts) == 1:  # one piece per process: its halo plan, for a bitwise continuation on as many
+        arrays.update({key: value for key, value in parts[0].items() if key.startswith("parallel/")})
     # Counters not yet read by the grid adaptation: the pieces' sum (0 at checkpoint times).
     arrays["solver/h_status"] = (sum(p["solver/h_status"] for p in parts) if parts else reference["solver/h_status"])
     scalars = dict(manifest["simulation"])
