@@ -4,16 +4,20 @@ Skipped only when `pvpython` is not on PATH (CI installs it with apt-get when it
 The pvpython script prints one JSON line; the test compares it with the .pvd and with the snapshots
 as warp_sph reads them: the times, the point counts, the array names and components, the
 TimeValue field data and the density sum/min/max of every time (so each time shows its own file).
+A run on 2 MPI ranks (one .pvtp of two pieces per time, `mpiexec` of the test extra's mpich) must
+open exactly as a serial one does.
 """
 
 from __future__ import annotations
 
 import contextlib
+import importlib.util
 import io
 import json
 import os
 import shutil
 import subprocess
+import sys
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -21,7 +25,7 @@ import numpy as np
 import pytest
 
 from warp_sph.cli import main
-from warp_sph.io.vtk import read_snapshot
+from warp_sph.io.pvtp import read_any
 
 REPO = Path(__file__).resolve().parents[2]
 PVPYTHON = shutil.which("pvpython")
@@ -74,15 +78,29 @@ def _run_cli(*argv: str) -> None:
         assert main(list(argv)) == 0
 
 
-@pytest.fixture(scope="module", params=["sod_1d", "kelvin_helmholtz_2d"])
+@pytest.fixture(scope="module", params=["sod_1d", "kelvin_helmholtz_2d", "kelvin_helmholtz_2d_2ranks"])
 def run_dir(request, tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp(request.param) / "run"
+    kh = ["run", str(REPO / "configs" / "kelvin_helmholtz.toml"), "--out", str(out), "--quiet",
+          "--set", "scene.resolution=16", "--set", "output.interval=0.001", "--max-steps", "2"]
     if request.param == "sod_1d":
         _run_cli("run", str(REPO / "configs" / "sod.toml"), "--out", str(out), "--quiet",
                  "--set", "scene.resolution=50", "--set", "time.t_end=0.01", "--set", "output.interval=0.005")
+    elif request.param == "kelvin_helmholtz_2d":
+        _run_cli(*kh)
     else:
-        _run_cli("run", str(REPO / "configs" / "kelvin_helmholtz.toml"), "--out", str(out), "--quiet",
-                 "--set", "scene.resolution=16", "--set", "output.interval=0.001", "--max-steps", "2")
+        pytest.importorskip("mpi4py", reason="mpi4py is not installed: pip install -e \".[test]\"")
+        spec = importlib.util.spec_from_file_location("mpi_launch", REPO / "tests" / "parallel" / "mpi_launch.py")
+        launcher = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(launcher)
+        mpiexec, launch_environment = launcher.mpiexec, launcher.launch_environment
+
+        if mpiexec() is None:
+            pytest.skip("no mpiexec: pip install -e \".[test]\" brings the mpich wheel")
+        result = subprocess.run([mpiexec(), "-n", "2", sys.executable, "-m", "warp_sph", *kh], capture_output=True,
+                                text=True, timeout=300, env=launch_environment(2), cwd=REPO)
+        assert result.returncode == 0, result.stderr[-3000:]
+        assert all(ds.get("file").endswith(".pvtp") for ds in ET.parse(out / "sim.pvd").getroot().iter("DataSet"))
     return out
 
 
@@ -106,7 +124,7 @@ def test_paraview_reads_every_time_of_the_pvd(run_dir, tmp_path):
     assert result["times"] == [t for t, _ in entries]  # repr-written timesteps round-trip exactly
     assert len(result["steps"]) == len(entries)
     for step, (time, rel) in zip(result["steps"], entries):
-        positions, data, file_time = read_snapshot(run_dir / rel)
+        positions, data, file_time = read_any(run_dir / rel)
         n = len(positions)
         assert step["time"] == time
         assert step["class"] == "vtkPolyData"
