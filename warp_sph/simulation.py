@@ -102,12 +102,13 @@ class Simulation(Engine):
     # --- construction -------------------------------------------------------------------------
     @classmethod
     def from_config(cls, config, overrides=(), device=None, precision=None, keep_last_good: bool = False,
-                    comm=None) -> Simulation:
+                    comm=None, distributed: bool | None = None) -> Simulation:
         """From a TOML path, a config dict or a parsed `Config`; overrides are "dotted.key=value".
-        comm: the processes of the run (default warp_sph.parallel.world())."""
+        comm: the processes of the run (default warp_sph.parallel.world()); distributed: see Engine."""
         parsed = load_config(config, overrides=overrides, device=device, precision=precision)
         scene = build_scene(parsed)
-        return cls(scene.initial_conditions, parsed, scene=scene, keep_last_good=keep_last_good, comm=comm)
+        return cls(scene.initial_conditions, parsed, scene=scene, keep_last_good=keep_last_good, comm=comm,
+                   distributed=distributed)
 
     @classmethod
     def from_arrays(

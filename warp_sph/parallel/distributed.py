@@ -18,7 +18,9 @@ process would advance all of it (docs/parallel.md):
   the device clocks agree), and whatever the Simulation reduces (totals, the NaN guard, the grid cap).
 
 Every method is collective unless it says otherwise: all processes call it in the same order.
-Times spent exchanging halos, migrating (and planning) and reducing are kept in `timers`.
+Times spent exchanging halos, migrating (decomposition, migration, plan) and reducing (dt, the
+rebuild check, the grid cap, totals) are kept in `timers`; waiting for a slower process shows in
+the collective that waits.
 WARP_SPH_HALO_STAGED=1 sends halos through host staging buffers even where MPI could take the
 device buffers (the path of GPUs without CUDA-aware MPI; the CPU tests run it with this).
 """
@@ -195,22 +197,23 @@ class DistributedParticles:
 
     def moved_beyond_skin(self, state) -> bool:
         """Whether some particle of any process moved more than skin / 2 since the last rebuild."""
+        start = wallclock.perf_counter()
         self._displacement.zero_()
         if state.owned_count:
             wp.launch(self._kernel, dim=state.owned_count,
                       inputs=[state.position, self._reference, self._box_length], outputs=[self._displacement],
                       device=self.device)
         local = float(self._displacement.numpy()[0])
-        return float(self.allreduce(local, "max")) > (0.5 * self.skin) ** 2
+        moved = float(self.comm.allreduce(local, "max")) > (0.5 * self.skin) ** 2
+        self.timers["reduction"] += wallclock.perf_counter() - start
+        return moved
 
     # --- the solver's hooks ------------------------------------------------------------------------
     def begin(self, state):
         """Start of an evaluation: rebuild if the plan no longer covers every pair within the radius."""
-        start = wallclock.perf_counter()
         rebuild = self._force_rebuild or self.interaction_radius != self.plan_radius
         if not rebuild:
             rebuild = self.moved_beyond_skin(state)
-        self.timers["migration"] += wallclock.perf_counter() - start
         if rebuild:
             self._force_rebuild = False
             self.rebuild(state)
