@@ -83,12 +83,16 @@ def _fmt(value: float) -> str:
     return "0" if value == 0 else f"{value:.3g}"
 
 
+def _ranks_text(ranks: int) -> str:
+    return f" x {ranks} ranks" if ranks > 1 else ""
+
+
 def format_summary(summary) -> list[str]:
     """The CLI's end-of-run lines for a runner.RunSummary."""
     state = "finished" if summary.completed else "stopped at --max-steps"
     lines = [
         f"{state}: t = {summary.time:.6g} after {summary.steps} steps, {summary.particle_count} particles on "
-        f"{summary.device}, {summary.wall_seconds:.2f} s wall "
+        f"{summary.device}{_ranks_text(getattr(summary, 'ranks', 1))}, {summary.wall_seconds:.2f} s wall "
         f"({summary.particle_steps_per_second:.3g} particle-steps/s)"
     ]
     if summary.resumed_from is not None:

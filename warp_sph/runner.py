@@ -64,6 +64,8 @@ class RunSummary:
     files: list = field(default_factory=list)
     """Every file the run directory holds for this run (absolute paths), checkpoints last."""
     checkpoints: list = field(default_factory=list)
+    ranks: int = 1
+    """MPI processes of the run (rank 0's device is `device`)."""
 
     @property
     def particle_steps_per_second(self) -> float:
@@ -297,6 +299,7 @@ def run_config(
         momentum_reference=MOMENTUM_REFERENCE if scale > 0 else "nothing: absolute, the gas starts at rest",
         files=files,
         checkpoints=checkpoints,
+        ranks=comm.size,
     )
 
 

@@ -141,3 +141,24 @@ def test_distributed_checks_and_checkpoint_state_on_one_process():
     assert sim.restore_last_good()
     sim.step(2)
     assert np.isfinite(sim.get("velocity")).all()
+
+
+def test_one_process_never_imports_mpi4py(tmp_path):
+    """A plain process builds, steps and writes a run without loading MPI (mpi4py's import is what
+    makes a process an MPI process)."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys\n"
+        "from warp_sph.cli import main\n"
+        f"assert main(['run', {str(CONFIGS / 'sod.toml')!r}, '--out', {str(tmp_path / 'run')!r}, '--quiet',\n"
+        "             '--set', 'scene.resolution=50', '--max-steps', '3']) == 0\n"
+        "from warp_sph import Simulation\n"
+        f"sim = Simulation.from_config({str(CONFIGS / 'sod.toml')!r}, overrides=['scene.resolution=50'])\n"
+        "assert sim.parallel is None and sim.comm.size == 1\n"
+        "print('mpi4py' in sys.modules)\n"
+    )
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr[-3000:]
+    assert result.stdout.strip().splitlines()[-1] == "False"

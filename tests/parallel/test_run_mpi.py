@@ -140,6 +140,20 @@ def test_an_exception_on_one_rank_stops_every_rank(ranks, tmp_path):
     assert json.loads((out / "metadata.json").read_text())["ranks"] == ranks
 
 
+def test_overwrite_removes_a_parallel_run(runs, tmp_path):
+    """--overwrite replaces a parallel run by a serial one: no .pvtp, piece or checkpoint folder stays."""
+    run_dir = tmp_path / "run"
+    shutil.copytree(runs["two"], run_dir)
+    (run_dir / "notes.txt").write_text("mine")
+    assert serial("run", str(CONFIGS / "kelvin_helmholtz.toml"), "--out", str(run_dir), *RUN, "--max-steps", "2",
+                  "--overwrite") == 0
+    left = sorted(str(p.relative_to(run_dir)) for p in run_dir.rglob("*"))
+    assert not [p for p in left if p.endswith(".pvtp") or "piece_" in p or "rank_" in p], left
+    assert all(Path(f).suffix == ".vtp" for f in read_run(run_dir).files)
+    assert (run_dir / "notes.txt").read_text() == "mine"
+    assert json.loads((run_dir / "metadata.json").read_text())["ranks"] == 1
+
+
 def test_plot_draws_a_parallel_run(runs, tmp_path):
     pytest.importorskip("matplotlib")
     assert serial("plot", str(runs["two"]), "--snapshots", "last", "--pixels", "64", "--out", str(tmp_path)) == 0
