@@ -25,6 +25,12 @@ CASES = {
     "sedov_2d": ("configs/sedov_2d.toml", ["scene.resolution=24", "run.precision=float64"], 60),
     # Adaptive h, quintic kernel, Balsara switch (div v and curl v cross the halo), periodic 2D.
     "kelvin_helmholtz": ("configs/kelvin_helmholtz.toml", ["scene.resolution=24", "run.precision=float64"], 40),
+    # The per-particle alpha (Morris-Monaghan) and u (conductivity) cross the halo; adaptive h in 1D.
+    "sod_switches": ("configs/sod.toml", ["scene.resolution=100", "time.t_end=0.2", "smoothing.h_mode=adaptive",
+                                          "physics.viscosity.switch=morris_monaghan_balsara",
+                                          "physics.conductivity.alpha=1.0"], 100),
+    # Frozen walls and a uniform external field, periodic in x only.
+    "rayleigh_taylor": ("configs/rayleigh_taylor.toml", ["scene.resolution=16", "run.precision=float64"], 20),
     # Leapfrog with self-gravity across ranks: direct summation, then the tree over all particles.
     "polytrope_direct": ("configs/polytrope.toml", ["scene.resolution=8"], 30),
     "polytrope_tree": ("configs/polytrope.toml", ["scene.resolution=8", "physics.gravity.method=tree"], 30),
@@ -38,6 +44,8 @@ def run_case(name: str, comm=None, repo: str = ".") -> dict[str, np.ndarray]:
     out = {name: sim.get(name) for name in FIELDS}
     out.update({f"total_{k}": np.float64(v) for k, v in sim.totals().items()})
     out["time"] = np.float64(sim.time)
+    out["box_length"] = np.array(sim.domain.lengths)
+    out["periodic"] = np.array(sim.domain.periodic)
     out["steps"] = np.int64(sim.step_count)
     if sim.parallel is not None:
         counts = sim.parallel.counts(sim.state)

@@ -1,6 +1,7 @@
 """The Simulation on 2 and 4 MPI ranks gives the answers of one process: Sod (300 RK2 steps, frozen
-buffers), a 2D Sedov blast and Kelvin-Helmholtz (adaptive h, periodic, the Balsara switch's
-gradients across the halo), and the polytrope under self-gravity by direct summation and by the tree
+buffers; and with a time-dependent alpha and conductivity), a 2D Sedov blast and Kelvin-Helmholtz
+(adaptive h, periodic, the Balsara switch's gradients across the halo), Rayleigh-Taylor (frozen
+walls, external gravity), and the polytrope under self-gravity by direct summation and by the tree
 over all ranks' particles. Every field of every particle agrees to 1e-10 relative (max |difference|
 over max |value|), the conserved totals to round-off, the particle set is the same, and every rank
 took part. Each launch is one `mpiexec` of tests/parallel/mpi_engine.py; the one-process reference
@@ -21,7 +22,8 @@ from mpi_launch import launch_environment, mpiexec
 from warp_sph.parallel import SerialComm
 
 SCRIPT = Path(__file__).resolve().parent / "mpi_engine.py"
-LAUNCHES = {"sod_sedov": ("sod", "sedov_2d"), "kh_gravity": ("kelvin_helmholtz", "polytrope_direct", "polytrope_tree")}
+LAUNCHES = {"sod_sedov": ("sod", "sod_switches", "sedov_2d"),
+            "kh_gravity": ("kelvin_helmholtz", "rayleigh_taylor", "polytrope_direct", "polytrope_tree")}
 FIELD_TOLERANCE = 1e-10
 TOTAL_TOLERANCE = 1e-12
 
@@ -72,7 +74,11 @@ def test_fields_agree_with_one_process(parallel, serial):
         assert np.array_equal(result[f"{case}/particle_id"], reference["particle_id"])
         for name in FIELDS:
             a, b = reference[name], result[f"{case}/{name}"]
-            difference = float(np.abs(a - b).max() / np.abs(a).max())
+            change = a - b
+            if name == "position":  # a particle on a periodic face may sit on either side of it
+                length, periodic = reference["box_length"], reference["periodic"]
+                change = np.where(periodic, change - length * np.round(change / length), change)
+            difference = float(np.abs(change).max() / np.abs(a).max())
             if not difference <= FIELD_TOLERANCE:
                 failures.append(f"{case} on {ranks} ranks: {name} differs by {difference:.3g} (relative)")
         # dt is the global minimum of the same per-particle limits: the clocks agree to round-off.

@@ -78,7 +78,8 @@ def test_parallel_run_directory(runs):
         assert np.array_equal(snap["particle_id"], ref["particle_id"]) and sorted(snap.fields) == sorted(ref.fields)
         for name in FIELDS:
             assert np.abs(snap[name] - ref[name]).max() <= 1e-10 * np.abs(ref[name]).max(), (index, name)
-        assert np.abs(snap.positions - ref.positions).max() <= 1e-12
+        # Minimum image: a particle on a periodic face may sit on either side of it.
+        assert np.abs(run.domain.displacement_numpy(snap.positions, ref.positions)).max() <= 1e-12
     for piece in sorted((run_dir / "snapshots" / "snapshot_00000").iterdir()):
         assert piece.name in ("piece_00000.vtp", "piece_00001.vtp")
     totals, expected = run.totals(), reference.totals()
