@@ -228,7 +228,8 @@ def _load_pieces(folder: Path, comm=None) -> Checkpoint:
 
 def load_checkpoint(path: str | os.PathLike, comm=None) -> Checkpoint:
     """Read a checkpoint; ValueError if it is not one (or not this format). A parallel checkpoint (a
-    folder) gives the pieces that process comm.rank takes (all of them without `comm`)."""
+    folder) gives the pieces that process comm.rank takes (all of them without `comm`); a
+    one-process checkpoint on several processes gives every particle to the first."""
     path = Path(path)
     if path.is_dir():
         return _load_pieces(path, comm)
@@ -243,6 +244,13 @@ def load_checkpoint(path: str | os.PathLike, comm=None) -> Checkpoint:
     if meta.get("format") != FORMAT_VERSION:
         raise ValueError(f"{str(path)!r}: checkpoint format {meta.get('format')!r}, "
                          f"this warp_sph reads {FORMAT_VERSION}")
+    if comm is not None and comm.size > 1:
+        # A one-process checkpoint resumed on several: the first process takes every particle (the
+        # parallel layer then distributes them), the others none.
+        if comm.rank > 0:
+            members = {k: (v[:0] if k.startswith("state/") else v) for k, v in members.items()}
+            members["solver/h_status"] = np.zeros_like(members["solver/h_status"])
+        meta["simulation"] = {**meta["simulation"], "pieces": {"ranks": 1, "read": ["all"] if comm.rank == 0 else []}}
     m = _NAME.fullmatch(path.name)
     index = int(m.group(1)) if m else int(meta["run"].get("index", -1))
     return Checkpoint(path=path, index=index, state={"arrays": members, "scalars": meta["simulation"]},

@@ -82,6 +82,11 @@ def test_parallel_run_directory(runs):
         assert np.abs(run.domain.displacement_numpy(snap.positions, ref.positions)).max() <= 1e-12
     for piece in sorted((run_dir / "snapshots" / "snapshot_00000").iterdir()):
         assert piece.name in ("piece_00000.vtp", "piece_00001.vtp")
+    # VTK's parallel reader (XMLPPolyDataReader, what ParaView uses for .pvtp) as pyvista PolyData.
+    mesh, serial_mesh = run.dataset(-1), reference.dataset(-1)
+    assert mesh.n_points == mesh.n_cells == serial_mesh.n_points
+    assert sorted(mesh.point_data.keys()) == sorted(serial_mesh.point_data.keys())
+    assert float(mesh.field_data["TimeValue"][0]) == run.times[-1]
     totals, expected = run.totals(), reference.totals()
     assert list(totals) == list(expected) and len(totals["time"]) == len(expected["time"])
     for key in totals:
@@ -125,6 +130,19 @@ def test_resume_a_two_rank_checkpoint(runs, ranks, tmp_path):
         for name in FIELDS:
             assert np.abs(end[name] - reference[name]).max() <= 1e-10 * np.abs(reference[name]).max(), name
     assert end.time == reference.time and np.array_equal(end["particle_id"], reference["particle_id"])
+
+
+def test_resume_a_one_process_checkpoint_on_two_ranks(runs, tmp_path):
+    run_dir = tmp_path / "resumed"
+    shutil.copytree(runs["one"], run_dir)
+    result = warp_sph(2, "run", str(run_dir / "config.toml"), "--resume", str(run_dir), "--quiet",
+                      "--set", "time.t_end=0.05")
+    assert result.returncode == 0, result.stderr[-3000:]
+    run = read_run(run_dir)
+    assert run.times[-1] == 0.05 and Path(run.files[-1]).suffix == ".pvtp" and Path(run.files[0]).suffix == ".vtp"
+    end, start = run[-1], run[0]
+    assert np.array_equal(end["particle_id"], start["particle_id"]) and np.isfinite(end["density"]).all()
+    assert json.loads((run_dir / "metadata.json").read_text())["ranks"] == 2
 
 
 @pytest.mark.parametrize("ranks", [2, 4])
