@@ -31,7 +31,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-__all__ = ["MPIComm", "SerialComm", "launcher_world_size", "select_device", "world"]
+__all__ = ["MPIComm", "SerialComm", "launcher_rank", "launcher_world_size", "select_device", "world"]
 
 # Environment variables in which launchers publish the world size to every rank.
 _SIZE_VARIABLES = ("PMI_SIZE", "OMPI_COMM_WORLD_SIZE", "MPI_LOCALNRANKS_WORLD", "PMIX_SIZE", "SLURM_NTASKS",
@@ -50,6 +50,15 @@ def launcher_world_size() -> int:
     if os.environ.get("SLURM_NTASKS", "").isdigit() and ("PMI_RANK" in os.environ or "SLURM_PROCID" in os.environ):
         return int(os.environ["SLURM_NTASKS"])
     return 1
+
+
+def launcher_rank() -> int:
+    """This process's rank as the MPI launcher announced it (0 without a launcher), without MPI."""
+    for name in ("PMI_RANK", "OMPI_COMM_WORLD_RANK", "PMIX_RANK", "MV2_COMM_WORLD_RANK"):
+        value = os.environ.get(name)
+        if value and value.isdigit():
+            return int(value)
+    return 0
 
 
 def world(force_mpi: bool = False):
@@ -86,6 +95,9 @@ class SerialComm:
 
     def allgather(self, value) -> list:
         return [value]
+
+    def allgatherv(self, array: np.ndarray) -> np.ndarray:
+        return np.array(array, copy=True)
 
     def bcast(self, value, root: int = 0):
         return value
@@ -150,6 +162,21 @@ class MPIComm:
 
     def allgather(self, value) -> list:
         return self.comm.allgather(value)
+
+    def allgatherv(self, array: np.ndarray) -> np.ndarray:
+        """Every rank's rows of `array` ((n_r, ...), the same dtype and row shape everywhere),
+        concatenated in rank order. Rows travel as one MPI datatype each (no 2 GiB limit on bytes)."""
+        array = np.ascontiguousarray(array)
+        counts = np.array(self.comm.allgather(int(array.shape[0])), dtype=np.int64)
+        out = np.empty((int(counts.sum()),) + array.shape[1:], dtype=array.dtype)
+        row_bytes = array.dtype.itemsize * int(np.prod(array.shape[1:], dtype=np.int64))
+        if row_bytes == 0 or len(out) == 0:
+            return out
+        record = self._record_type(row_bytes)
+        displacements = np.concatenate(([0], np.cumsum(counts)[:-1]))
+        self.comm.Allgatherv([array.view(np.uint8).reshape(-1), int(array.shape[0]), record],
+                             [out.view(np.uint8).reshape(-1), (counts, displacements), record])
+        return out
 
     def bcast(self, value, root: int = 0):
         return self.comm.bcast(value, root=root)
