@@ -95,7 +95,7 @@ def count_pairs(sim) -> tuple[int, int]:
     grid_point = grid_point_function(3, spec.precision)
     displacement, _ = space_functions(3, spec.precision, spec.periodic)
     scalar = wp.float32 if spec.precision == "float32" else wp.float64
-    params = sim.solver.params
+    params = sim.solver.params.core
 
     @wp.kernel(module="unique", enable_backward=False)
     def pairs(grid: wp.uint64, x: wp.array(dtype=vec), h: wp.array(dtype=scalar), box: vec, radius: scalar,
