@@ -9,7 +9,10 @@
                                                     PNGs (and a GIF) of a run directory (needs matplotlib)
     warp-sph docs [--out FILE] [--check]            regenerate docs/config_reference.md from the schema
 
-Exit codes: 0 success, 2 bad config or arguments, 3 the state became non-finite (the run stopped).
+Exit codes: 0 success, 2 bad config or arguments (also: a run too large for the free memory, an
+absurd output plan, degenerate input, an unwritable --out, a device this machine lacks), 3 the state
+became non-finite or the time step collapsed (the run stopped), 130 / 143 interrupted by SIGINT /
+SIGTERM (a checkpoint was written; the line printed says how to resume).
 """
 
 from __future__ import annotations
@@ -19,10 +22,25 @@ import sys
 
 EXIT_BAD_CONFIG = 2
 EXIT_NON_FINITE = 3
+EXIT_SIGINT = 130
+EXIT_SIGTERM = 143
+
+
+def _version_text() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    from . import __version__
+
+    try:
+        warp_version = version("warp-lang")
+    except PackageNotFoundError:
+        warp_version = "not installed"
+    return f"warp-sph {__version__} (Warp {warp_version}, Python {sys.version.split()[0]})"
 
 
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="warp-sph", description="SPH gas dynamics on NVIDIA Warp")
+    parser.add_argument("--version", action="version", version=_version_text())
     sub = parser.add_subparsers(dest="command", required=True)
 
     def config_arguments(p):
@@ -82,16 +100,21 @@ def main(argv: list[str] | None = None) -> int:
         return _docs(args)
 
     from .config import load_config
+    from .interrupts import Interrupted
     from .runner import SetupError
     from .schema import ConfigError
 
+    from .interrupts import InterruptGuard
+
     try:
-        config = load_config(args.config, overrides=args.overrides, device=args.device, precision=args.precision)
-        if args.command == "check":
-            return _check(config)
-        if args.max_steps is not None and args.max_steps < 1:
-            raise ConfigError("--max-steps", args.max_steps, "must be >= 1")
-        return _run(config, args)
+        with InterruptGuard():  # a signal before the run steps ends the command at once, cleanly
+            config = load_config(args.config, overrides=args.overrides, device=args.device,
+                                 precision=args.precision)
+            if args.command == "check":
+                return _check(config)
+            if args.max_steps is not None and args.max_steps < 1:
+                raise ConfigError("--max-steps", args.max_steps, "must be >= 1")
+            return _run(config, args)
     except ConfigError as err:
         print(f"warp-sph: error: {err}", file=sys.stderr)
         return EXIT_BAD_CONFIG
@@ -102,6 +125,33 @@ def main(argv: list[str] | None = None) -> int:
         # A valid config whose scene cannot be built (e.g. a periodic box too small for h).
         print(f"warp-sph: error: {err}", file=sys.stderr)
         return EXIT_BAD_CONFIG
+    except MemoryError:
+        print("warp-sph: error: out of memory while setting up the run (the estimate of `warp-sph check` was "
+              "too low for this machine): lower scene.resolution", file=sys.stderr)
+        return EXIT_BAD_CONFIG
+    except Interrupted as err:
+        print(_interrupt_line(err), file=sys.stderr)
+        return err.exit_code
+    except KeyboardInterrupt:
+        print("warp-sph: interrupted (SIGINT) before the run started: nothing was written", file=sys.stderr)
+        return EXIT_SIGINT
+
+
+def _interrupt_line(err) -> str:
+    """The one line an interrupted run prints."""
+    where = getattr(err, "time", None)
+    at = "" if where is None else f" at t = {where:.6g}, step {err.step}"
+    command = getattr(err, "resume_command", None)
+    if getattr(err, "run_directory", None) is None and where is None:
+        return f"warp-sph: interrupted by {err.signal_name} during set-up: nothing to resume, run it again"
+    if command is None:
+        if getattr(err, "run_directory", None) is None:
+            return f"warp-sph: interrupted by {err.signal_name}{at}: --no-output wrote no checkpoint, nothing to resume"
+        return f"warp-sph: interrupted by {err.signal_name}{at} before the first checkpoint: run it again"
+    if err.abandoned:
+        return (f"warp-sph: interrupted by {err.signal_name}{at}, the step abandoned; resume from the last "
+                f"checkpoint with: {command}")
+    return f"warp-sph: interrupted by {err.signal_name}{at}: checkpoint written; resume with: {command}"
 
 
 def _plot(args) -> int:
@@ -170,29 +220,71 @@ def _run(config, args) -> int:
     return 0
 
 
+CHECK_BUILD_PARTICLES = 2_000_000
+"""`check` builds the whole scene (for its h range) only up to this many particles: above, the count,
+the layout and the estimates come from the parameters and a small version of the scene."""
+
+
 def _check(config) -> int:
     import tomli_w
 
+    from . import resources
+    from .devices import resolve
     from .physics.spec import plan_run
+    from .progress import format_duration
+    from .runner import _config_header
     from .scenes import build_scene
+    from .schema import ConfigError
 
-    print(tomli_w.dumps(config.to_dict()))
-    scene = build_scene(config)
+    print(_config_header(config) + tomli_w.dumps(config.to_dict()))
+    device = resolve(config)
+    particles, exact = resources.particle_count(config)
+    memory_error = None
+    try:
+        resources.check_memory(config, device, particles=particles)
+    except ConfigError as err:
+        memory_error = err
+    whole = particles <= CHECK_BUILD_PARTICLES and memory_error is None
+    scene = build_scene(config if whole else resources.sample_config(config))
     ic = scene.initial_conditions
+    if whole:
+        particles, exact = ic.particle_count, True
     plan = plan_run(config, ic)
     layout = plan.layout
-    bytes_per_particle = layout.bytes_per_particle()
+    estimate = resources.estimate_memory(config, particles, sample=ic, device=str(device))
+    free = resources.available_memory(device)
     print(f"# scene          {config.scene_type}: {scene.description}")
     print(f"# dimension      {layout.dimension}, periodic {list(ic.domain.periodic)}")
-    print(f"# particles      {ic.particle_count}")
-    print(f"# kernel         {config.smoothing.kernel}, h in [{ic.smoothing_lengths.min():.4g}, "
-          f"{ic.smoothing_lengths.max():.4g}]")
+    print(f"# particles      {particles}" + ("" if exact else " (an estimate from the scene's parameters)"))
+    h_text = (f"h in [{ic.smoothing_lengths.min():.4g}, {ic.smoothing_lengths.max():.4g}]" if whole else
+              f"h not computed (the scene is built only up to {CHECK_BUILD_PARTICLES:,} particles)")
+    print(f"# kernel         {config.smoothing.kernel}, {h_text}")
     print(f"# integrator     {plan.scheme}")
     print(f"# precision      {config.run.precision}")
     print(f"# compiled terms {', '.join(plan.spec.compiled_terms)}")
     print(f"# state arrays   {', '.join(layout.field_names)}")
-    print(f"# memory         ~{bytes_per_particle} B/particle, "
-          f"~{bytes_per_particle * ic.particle_count / 2**20:.1f} MiB of particle state")
+    print(f"# memory         ~{resources.format_bytes(estimate.total())} on {device} ({estimate.describe()}); free: "
+          + "; ".join(f"{resources.format_bytes(b)} {'on the host' if k == 'host' else 'on the device'} ({why})"
+                      for k, (b, why) in free.items()))
+    plan_out = resources.output_plan(config, particles, layout)
+    print(f"# disk           {plan_out.snapshots} snapshots x {resources.format_bytes(plan_out.snapshot_bytes)} "
+          f"= {resources.format_bytes(plan_out.snapshots * plan_out.snapshot_bytes)} (uncompressed: zlib makes them "
+          f"smaller), checkpoints {plan_out.checkpoints} x {resources.format_bytes(plan_out.checkpoint_bytes)}")
+    try:
+        timing = resources.time_per_step(config, device)
+        per_step = particles / timing.rate
+        steps = config.time.t_end / timing.dt * (particles / timing.particles) ** (1.0 / layout.dimension) \
+            if timing.dt > 0 else float("nan")
+        print(f"# time per step  ~{format_duration(per_step) if per_step >= 0.1 else f'{per_step * 1e3:.3g} ms'} on "
+              f"{device} (from a timed sample: {timing.steps} steps of {timing.particles} particles, "
+              f"{timing.rate:.3g} particle-steps/s; " + ("on a GPU small samples are launch-bound, so this is an "
+                                                          "upper bound; " if device.is_cuda else "")
+              + f"~{steps:.3g} steps to t_end by the sample's dt scaled with h, ~{format_duration(steps * per_step)})")
+    except Exception as err:  # the estimate is advisory: a sample that fails says so
+        print(f"# time per step  not measured: the timed sample failed ({type(err).__name__}: {err})")
+    resources.check_output_plan(config, particles)
+    if memory_error is not None:
+        raise memory_error
     return 0
 
 

@@ -32,6 +32,10 @@ from .schedules import OutputConfig
 from .schema import REQUIRED, ConfigError, Table, load_toml, option, parse, set_dotted, to_dict
 from .smoothing.config import SmoothingConfig
 
+RUN_CONFIG_NAME, RUN_METADATA_NAME = "config.toml", "metadata.json"
+"""What a run directory holds (warp_sph.io.run_directory writes them): a config.toml beside a
+metadata.json is the resolved config of a run."""
+
 # Points on the speed-accuracy trade. A preset sets its keys over the file's values
 # (defaults < file < preset < --set < flags), so that `--set preset=accurate` turns any scene into its
 # accurate variant; change single keys of a preset with --set. Viscosity keys apply only where the
@@ -101,11 +105,25 @@ class Config(Tables):
     time: RunTimeConfig = option(REQUIRED, "time span and step")
     scene: SceneTable = option(REQUIRED, "the scene; scene.type selects its table")
     _name: str = PrivateAttr("run")
+    _preset: str | None = PrivateAttr(None)
+    _source_run_directory: Path | None = PrivateAttr(None)
 
     @property
     def name(self) -> str:
-        """The config file's stem, used for the default run directory."""
+        """The config file's stem, used for the default run directory (the run directory's name for the
+        config.toml of a run directory)."""
         return self._name
+
+    @property
+    def preset(self) -> str | None:
+        """The preset the config was resolved with (its keys are already applied), or None."""
+        return self._preset
+
+    @property
+    def source_run_directory(self) -> Path | None:
+        """The run directory this config was read from (its config.toml), or None: repeating the run
+        writes there again instead of to runs/config."""
+        return self._source_run_directory
 
     @property
     def scene_type(self) -> str:
@@ -125,15 +143,23 @@ class Config(Tables):
 
 def load_config(source, overrides=(), device: str | None = None, precision: str | None = None) -> Config:
     """Parse a config from a TOML path or a dict, apply `--set` overrides and CLI flags, validate it all."""
+    run_directory = None
+    inherited_preset = None
     if isinstance(source, Config):
         data = source.to_dict()
         name = source.name
+        run_directory, inherited_preset = source.source_run_directory, source.preset
     elif isinstance(source, dict):
         data = copy.deepcopy(source)
         name = "run"
     else:
         data = load_toml(source)
-        name = Path(source).stem
+        path = Path(source)
+        name = path.stem
+        if path.name == RUN_CONFIG_NAME and (path.parent / RUN_METADATA_NAME).is_file():
+            # The resolved config of a run directory: repeat the run there (and name it so).
+            run_directory = path.parent.absolute()
+            name = run_directory.name
     parsed_overrides = []
     for item in overrides:
         key, sep, raw = item.partition("=")
@@ -155,6 +181,8 @@ def load_config(source, overrides=(), device: str | None = None, precision: str 
         set_dotted(data, "run.precision", precision)
     config = parse(Config, data)
     config._name = name
+    config._preset = preset if preset is not None else inherited_preset
+    config._source_run_directory = run_directory
     return config
 
 

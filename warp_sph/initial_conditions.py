@@ -53,6 +53,16 @@ class Domain:
         return d
 
 
+class InitialConditionsError(ValueError):
+    """A particle array is invalid: `array` names it, `index` the first bad particle, `value` its value."""
+
+    def __init__(self, message: str, array: str, index: int | None = None, value=None):
+        super().__init__(message)
+        self.array = array
+        self.index = index
+        self.value = value
+
+
 @dataclass
 class InitialConditions:
     """Particle data at t = 0. Shapes: positions and velocities (N, d); the rest (N,)."""
@@ -98,7 +108,8 @@ class InitialConditions:
             values = getattr(self, name)
             bad = np.flatnonzero(~np.isfinite(values).reshape(n, -1).all(axis=1))
             if len(bad):
-                raise ValueError(f"{name}[{bad[0]}] = {values[bad[0]]}: must be finite")
+                raise InitialConditionsError(f"{name}[{bad[0]}] = {values[bad[0]]}: must be finite", name,
+                                             int(bad[0]), values[bad[0]])
         for name, allowed, ok in (
             ("masses", "> 0", self.masses > 0),
             ("entropies", ">= 0", self.entropies >= 0),
@@ -106,9 +117,9 @@ class InitialConditions:
         ):
             bad = np.flatnonzero(~ok)
             if len(bad):
-                raise ValueError(
-                    f"{name}[{bad[0]}] = {getattr(self, name)[bad[0]]}: must be {allowed} ({len(bad)} particles fail)"
-                )
+                raise InitialConditionsError(
+                    f"{name}[{bad[0]}] = {getattr(self, name)[bad[0]]}: must be {allowed} ({len(bad)} particles fail)",
+                    name, int(bad[0]), getattr(self, name)[bad[0]])
 
     @property
     def particle_count(self) -> int:

@@ -39,6 +39,7 @@ class RunProgress:
         self.t_end = float(t_end)
         self.particle_count = int(particle_count)
         self.start_step = int(start_step)
+        self.start_time = float(start_time)
         self._clock = clock
         self._start = clock()
         self.updates = 0
@@ -65,10 +66,21 @@ class RunProgress:
         )
         self._bar.update(min(sim.time, self.t_end) - self._bar.n)
 
+    def eta_seconds(self, time: float) -> float | None:
+        """Wall seconds left at the simulated-time rate since the start (None before any progress)."""
+        wall = self._clock() - self._start
+        done = time - self.start_time
+        if done <= 0.0 or wall <= 0.0:
+            return None
+        return max(0.0, (self.t_end - time) * wall / done)
+
     def snapshot(self, sim, label: str) -> None:
         if self.mode == "lines":
-            print(f"{label}  t = {sim.time:.6g}  step {sim.step_count}  dt = {sim.dt:.3g}", file=self.stream,
-                  flush=True)
+            wall = self._clock() - self._start
+            eta = self.eta_seconds(sim.time)
+            print(f"{label}  t = {sim.time:.6g}  step {sim.step_count}  dt = {sim.dt:.3g}  "
+                  f"wall {format_duration(wall)}  ETA {'?' if eta is None else format_duration(eta)}",
+                  file=self.stream, flush=True)
         elif self.mode == "bar":
             self.batch(sim)
 
@@ -77,6 +89,17 @@ class RunProgress:
             self._bar.refresh()
             self._bar.close()
             self._bar = None
+
+
+def format_duration(seconds: float) -> str:
+    """1.2 s, 3 min 05 s, 2 h 10 min."""
+    if seconds < 60:
+        return f"{seconds:.1f} s"
+    if seconds < 3600:
+        return f"{int(seconds // 60)} min {int(seconds % 60):02d} s"
+    if seconds < 48 * 3600:
+        return f"{int(seconds // 3600)} h {int(seconds % 3600 // 60):02d} min"
+    return f"{seconds / 86400:.3g} days"
 
 
 def _fmt(value: float) -> str:
@@ -98,11 +121,21 @@ def format_summary(summary) -> list[str]:
     if c:
         axes = [k.removeprefix("momentum_") for k in c if k.startswith("momentum_")]
         momentum = ", ".join(_fmt(c[f"momentum_{a}"]) for a in axes)
-        lines.append(
-            f"conservation (t = {summary.time:.6g} vs t = 0): mass {_fmt(c['mass'])} (relative), "
-            f"momentum ({', '.join(axes)}) [{momentum}] (relative to {summary.momentum_reference}), "
-            f"total energy {_fmt(c['total_energy'])} (relative)"
-        )
+        text = (f"conservation (t = {summary.time:.6g} vs t = 0): mass {_fmt(c['mass'])} (relative), "
+                f"momentum ({', '.join(axes)}) [{momentum}] (of {summary.momentum_reference} = "
+                f"{summary.scales.get('momentum', 0):.4g}), total energy {_fmt(c['total_energy'])} "
+                f"(of {summary.energy_reference} = {summary.scales.get('energy', 0):.4g})")
+        lines.append(text)
+        if summary.budget:
+            b = summary.budget
+            pushed = ", ".join(_fmt(b[f"momentum_{a}"]) for a in axes)
+            lines.append(f"  accounted for: {summary.budget_description}: momentum ({', '.join(axes)}) "
+                         f"[{pushed}], total energy {_fmt(b['total_energy'])} (absolute; the errors above are "
+                         f"what is left of the change)")
+        for key, value, tolerance in summary.violations:
+            lines.append(f"  warning: {key.replace('_', ' ')} is not conserved: {value:+.3g}, beyond the tolerance "
+                         f"{tolerance:g}" + (" (a smaller time.cfl conserves it better)" if key == "total_energy"
+                                             else ""))
     if summary.output_directory is not None:
         lines.append(f"output: {summary.output_directory}/sim.pvd ({summary.snapshots} snapshots)")
         lines.append("files: " + _files_text(summary.output_directory, summary.files))

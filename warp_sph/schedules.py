@@ -25,6 +25,7 @@ from __future__ import annotations
 import math
 import time as wallclock
 from dataclasses import dataclass, field
+from decimal import Decimal
 from typing import Callable
 
 from .schema import Table, at_least, option, positive
@@ -33,9 +34,16 @@ TIME_TOLERANCE = 1e-12
 """Relative: a time this close below a multiple of an interval counts as on it."""
 
 
+def multiple(k: int, interval: float) -> float:
+    """k * interval as the decimal product of k and the shortest decimal form of `interval`, so that the
+    3rd multiple of 0.1 is 0.3 (the float nearest 0.3), not 0.30000000000000004: the times a run lands on
+    and writes (.pvd, totals.csv, log lines) are the ones the user wrote."""
+    return float(Decimal(k) * Decimal(repr(float(interval))))
+
+
 def next_multiple(time: float, interval: float) -> float:
     """The first multiple of `interval` after `time` (a time within 1e-9 intervals of one counts as on it)."""
-    return (math.floor(time / interval + 1e-9) + 1) * interval
+    return multiple(math.floor(time / interval + 1e-9) + 1, interval)
 
 
 class Schedule:
@@ -183,6 +191,9 @@ class OutputConfig(Table):
     )
     checkpoint_wall_seconds: float | None = option(
         None, "also checkpoint when this much wall-clock time passed since the last one", unit="s", check=positive)
+    max_snapshots: int = option(10000, "a run that plans more snapshots than this (t_end / interval) is refused "
+                                "before it starts: each is a file and a stop the time step must land on",
+                                check=at_least(1))
 
     def snapshot_interval(self, t_end: float) -> float:
         return self.interval if self.interval is not None else t_end / 10.0

@@ -206,9 +206,11 @@ class Simulation(Engine):
                     # step reuses this evaluation, so it costs nothing.
                     self.integrator.refresh_derived_fields()
                 # The NaN guard: before the grid adapts, so that a NaN h is reported as what it is.
-                self.check_finite()
+                # A state is remembered as the last good one only once the time step passed too.
+                self.check_finite(remember=False)
                 if self._time < t_stop:
                     self._check_collapse(t_stop - start_time)
+                self._save_last_good()
                 if self.solver.adapt_grid(self.state):
                     self.integrator.derived_fields_current = False
                 if self._steps == steps_before and self._time < t_stop:
@@ -238,11 +240,13 @@ class Simulation(Engine):
                 "set time.dt (fixed_dt) or give the gas a pressure"
             )
 
-    def check_finite(self):
-        """Raise NonFiniteStateError naming the first bad particle, if any."""
+    def check_finite(self, remember: bool = True):
+        """Raise NonFiniteStateError naming the first bad particle, if any; `remember`: keep a passing
+        state as the last good one (keep_last_good)."""
         index = first_bad_particle(self.state)
         if index is None:
-            self._save_last_good()
+            if remember:
+                self._save_last_good()
             return
         details = describe_particle(self.state, index)
         pid = int(self.state.particle_id[index : index + 1].numpy()[0])

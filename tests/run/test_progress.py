@@ -77,7 +77,8 @@ def test_summary_reports_conservation_errors(tmp_path):
     # Pairwise forces: momentum to float32 round-off of sum m|v|; viscosity keeps the total energy.
     assert abs(c["momentum_x"]) < 1e-5 and abs(c["momentum_y"]) < 1e-5
     assert 0 < abs(c["total_energy"]) < 1e-4
-    assert summary.momentum_reference == "sum m|v| at t = 0"
+    assert summary.momentum_reference == "sum m(|v| + c)" and summary.scales["momentum"] > 0
+    assert summary.budget == {} and summary.violations == [], "a closed periodic box: nothing from outside"
     assert summary.initial_totals["mass"] == summary.final_totals["mass"]
     assert summary.steps_taken == summary.steps > 0 and summary.particle_steps_per_second > 0
     names = {p.name for p in summary.files}
@@ -85,7 +86,8 @@ def test_summary_reports_conservation_errors(tmp_path):
     assert sum(p.suffix == ".vtp" for p in summary.files) == summary.snapshots == 5
     assert all(p.is_file() for p in summary.files)
     text = "\n".join(format_summary(summary))
-    assert "mass 0 (relative)" in text and "relative to sum m|v| at t = 0" in text and "total energy" in text
+    assert "mass 0 (relative)" in text and "of sum m(|v| + c) = " in text and "total energy" in text
+    assert "accounted for" not in text and "warning" not in text
 
 
 def test_bar_on_a_terminal(tmp_path):
@@ -106,7 +108,8 @@ def test_callbacks_run_at_host_checks_and_snapshots_land_on_their_times():
     callbacks = [Callback(lambda s: snapshots.append(s.time), TimeInterval(0.025), at_start=True, at_end=True),
                  Callback(lambda s: seen.append((s.time, s.step_count)), IterationInterval(1))]
     assert sim.run(0.1, callbacks)
-    assert snapshots == [k * 0.025 for k in range(4)] + [0.1]
+    # The times a user wrote: 3 x 0.025 is 0.075, not the float product 0.07500000000000001.
+    assert snapshots == [0.0, 0.025, 0.05, 0.075, 0.1]
     batch = sim.config.run.check_interval
     steps = [0] + [n for _, n in seen]
     assert steps[-1] == sim.step_count

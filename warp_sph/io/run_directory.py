@@ -152,9 +152,9 @@ class RunDirectory:
     def pvd(self) -> PvdCollection:
         return self._pvd
 
-    def write_config(self, config: Mapping[str, Any]) -> Path:
-        """Write ``config.toml`` (atomically) and return its path."""
-        data = tomli_w.dumps(dict(config)).encode("utf-8")
+    def write_config(self, config: Mapping[str, Any], header: str = "") -> Path:
+        """Write ``config.toml`` (atomically) and return its path; ``header``: comment lines put first."""
+        data = (header + tomli_w.dumps(dict(config))).encode("utf-8")
         out = self._path / CONFIG_NAME
         with atomic_output(out) as tmp:
             tmp.write_bytes(data)

@@ -1,8 +1,12 @@
 """Scene types: each turns its `[scene]` table into particles (see `warp-sph scenes`).
 
-A scene module defines NAME, DESCRIPTION, its table `SceneConfig` (a schema.Table) and
-`build(config) -> Scene` (warp_sph.initial_conditions: particles, not solver settings); the registry
-below imports it and lists it in SCENE_MODULES, the order `warp-sph scenes` and the docs use.
+A scene module defines NAME, DESCRIPTION, its table `SceneConfig` (a schema.Table),
+`build(config) -> Scene` (warp_sph.initial_conditions: particles, not solver settings) and
+`particle_count(config) -> int`, the count `build` makes, from the parameters alone (no particles:
+warp_sph.resources sizes a run with it before anything is allocated; `COUNT_IS_ESTIMATE = True`
+where it is an estimate) and, where it has a resolution, `MIN_RESOLUTION`, the least one it accepts;
+the registry below imports it and lists it in SCENE_MODULES, the order `warp-sph scenes` and the
+docs use.
 warp_sph.config turns the tables into the [scene] union; `build_scene` runs a scene of a config.
 """
 
@@ -26,12 +30,20 @@ class SceneType:
     config_class: type
     """The scene's table with its `type` key (the tag of the [scene] union)."""
     build: Callable
+    particle_count: Callable
+    """config -> the particle count of `build`, without making the particles."""
+    count_is_estimate: bool = False
+    min_resolution: int | None = None
+    setup_evaluates: bool = False
+    """The set-up evaluates an Engine of the particles (device memory of its own while it runs)."""
 
 
 def scene_type(module) -> SceneType:
     table = create_model(module.SceneConfig.__name__, __base__=module.SceneConfig, __module__=module.__name__,
                          type=(Literal[module.NAME], module.NAME))
-    return SceneType(module.NAME, module.DESCRIPTION, table, module.build)
+    return SceneType(module.NAME, module.DESCRIPTION, table, module.build, module.particle_count,
+                     getattr(module, "COUNT_IS_ESTIMATE", False), getattr(module, "MIN_RESOLUTION", None),
+                     getattr(module, "SETUP_EVALUATES", False))
 
 
 SCENES: dict[str, SceneType] = {module.NAME: scene_type(module) for module in SCENE_MODULES}

@@ -36,6 +36,25 @@ def lattice_ball(resolution: int) -> np.ndarray:
     return points - points.mean(axis=0)
 
 
+def lattice_ball_count(resolution: int) -> int:
+    """len(lattice_ball(resolution)) without making the points: per (x, y) column of the lattice,
+    the z indices inside the ball, O(resolution^2) (points within round-off of the sphere aside)."""
+    spacing = 2.0 / resolution
+    offset = np.asarray(LATTICE_OFFSET) * spacing
+    axis = (np.arange(resolution) + 0.5) * spacing - 1.0
+    x = axis + offset[0]
+    y = axis + offset[1]
+    r2 = 1.0 - x[:, None] ** 2 - y[None, :] ** 2
+    inside = r2 > 0.0
+    b = np.sqrt(np.where(inside, r2, 0.0))
+    z0 = axis[0] + offset[2]
+    # z_k = z0 + k spacing with -b < z_k < b, k in [0, resolution)
+    k_min = np.maximum(np.floor((-b - z0) / spacing) + 1, 0)
+    k_max = np.minimum(np.ceil((b - z0) / spacing) - 1, resolution - 1)
+    counts = np.where(inside, np.maximum(k_max - k_min + 1, 0), 0)
+    return int(counts.sum())
+
+
 def enclosed_fraction(points: np.ndarray) -> np.ndarray:
     """(rank + 1/2) / N of each point by distance from the origin, averaged over points at one radius."""
     r = np.linalg.norm(points, axis=1)

@@ -81,15 +81,33 @@ def smoothing_length_at(config, mass: float, rho: float, rho_min: float, dimensi
     return s.eta * (mass / (rho_min if s.h_mode == "uniform" else rho)) ** (1.0 / dimension)
 
 
+EXPANSIONS = 60
+"""Bracket widenings of invert_monotone (3^60: beyond any length of a box)."""
+
+
+class ProfileTooShort(ValueError):
+    """A row (or wall row) would need more mass than the profile holds beyond it."""
+
+
 def invert_monotone(function: Callable[[float], float], target: float, lo: float, hi: float) -> float:
-    """y in [lo, hi] with function(y) = target for an increasing function (bisection to round-off)."""
+    """y in [lo, hi] with function(y) = target for an increasing function (bisection to round-off).
+
+    The bracket widens (tripling, at most EXPANSIONS times) until it holds the target; a bounded
+    function (the isothermal atmosphere's mass M(y) -> rho0 H) may never reach it: ProfileTooShort."""
     f_lo, f_hi = function(lo), function(hi)
-    while f_lo > target:
+    for _ in range(EXPANSIONS):
+        if f_lo <= target:
+            break
         lo -= 2.0 * (hi - lo)
         f_lo = function(lo)
-    while f_hi < target:
+    for _ in range(EXPANSIONS):
+        if f_hi >= target:
+            break
         hi += 2.0 * (hi - lo)
         f_hi = function(hi)
+    if not f_lo <= target <= f_hi:
+        raise ProfileTooShort(f"the profile holds no height where the cumulative mass reaches {target:.6g} "
+                              f"(it spans [{f_lo:.6g}, {f_hi:.6g}])")
     for _ in range(200):
         mid = 0.5 * (lo + hi)
         if mid in (lo, hi):
@@ -149,6 +167,15 @@ def march_rows(cumulative, density, start: float, stop: float, width: float, mas
     order = slice(None) if upward else slice(None, None, -1)
     return Rows(np.array(heights)[order], np.array(counts, dtype=int)[order], np.array(lowers)[order],
                 np.array(uppers)[order])
+
+
+def estimate_count(cumulative, height: float, width: float, mass: float, wall_bottom: float,
+                   wall_top: float) -> int:
+    """About how many particles `build_column` makes, without marching the rows: the mass of the
+    column from the bottom of the lower wall to the top of the upper one over the particle mass.
+    Rows hold whole multiples of the mass, so the count is off by a few rows at most."""
+    column_mass = (float(cumulative(height + wall_top)) - float(cumulative(-wall_bottom))) * width
+    return max(1, int(round(column_mass / mass)))
 
 
 def _isotropic_count(rho: float, width: float, mass: float) -> int:

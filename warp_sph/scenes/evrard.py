@@ -17,7 +17,7 @@ from ..analysis.self_gravity import evrard_density, evrard_radius
 from ..initial_conditions import Domain, InitialConditions, Scene
 from ..schema import ConfigError, Table, at_least, option, positive
 from ..smoothing.config import smoothing_lengths
-from ._sphere import stretched_sphere
+from ._sphere import lattice_ball_count, stretched_sphere
 
 NAME = "evrard"
 DESCRIPTION = "Evrard (1988) collapse of a cold rho ~ 1/r gas sphere under self-gravity, 3D, open"
@@ -40,6 +40,11 @@ def require_self_gravity(config, scene: str) -> float:
         raise ConfigError("physics.gravity.self_gravity", False if gravity is None else gravity.self_gravity,
                           f"scene type {scene!r} needs [physics.gravity] with self_gravity = true")
     return gravity.G
+
+
+def particle_count(config) -> int:
+    """Exact: the points of the lattice ball that is stretched (_sphere.lattice_ball_count)."""
+    return lattice_ball_count(config.scene.resolution)
 
 
 def build(config) -> Scene:

@@ -22,6 +22,11 @@ class SceneConfig(Table):
     density: float = option(1.0, "uniform density", check=positive)
 
 
+def particle_count(config) -> int:
+    """Exact: resolution^2 lattice points."""
+    return config.scene.resolution ** 2
+
+
 def build(config) -> Scene:
 
     s = config.scene

@@ -35,6 +35,7 @@ from ..smoothing.config import smoothing_lengths
 from . import _stratified as strat
 
 NAME = "hydrostatic_atmosphere"
+MIN_RESOLUTION = 4  # provisional
 DESCRIPTION = "isothermal atmosphere at rest in a uniform field, periodic in x, frozen walls top and bottom"
 
 
@@ -73,12 +74,11 @@ def profile(s: SceneConfig, g0: float):
     return density, pressure, cumulative
 
 
-def build(config) -> Scene:
-
+def _setup(config):
+    """Field, profile, particle mass, lattice and wall thicknesses of the column (no particles yet)."""
     s = config.scene
     d = s.dimension
     g0 = strat.uniform_gravity(config, d)
-    scale_height = s.sound_speed**2 / g0
     density, pressure, cumulative = profile(s, g0)
     rho_mid = float(density(0.5 * s.height))
     rho_top = float(density(s.height))
@@ -98,7 +98,36 @@ def build(config) -> Scene:
     rho_bottom = float(density(0.0))
     wall_bottom = s.wall_radii * kernel.support * strat.smoothing_length_at(config, mass, rho_bottom, rho_top, d)
     wall_top = s.wall_radii * kernel.support * strat.smoothing_length_at(config, mass, rho_top, rho_top, d)
-    column = strat.build_column(cumulative, density, s.height, width, mass, d, columns, wall_bottom, wall_top)
+    return {"g0": g0, "density": density, "pressure": pressure, "cumulative": cumulative, "width": width,
+            "columns": columns, "mass": mass, "kernel": kernel, "wall_bottom": wall_bottom, "wall_top": wall_top}
+
+
+COUNT_IS_ESTIMATE = True
+SETUP_EVALUATES = True  # the hydrostatic pressure comes from an SPH density evaluation
+
+
+def particle_count(config) -> int:
+    """An estimate (the rows are not marched): the mass of gas and walls over the particle mass."""
+    p = _setup(config)
+    return strat.estimate_count(p["cumulative"], config.scene.height, p["width"], p["mass"], p["wall_bottom"],
+                                p["wall_top"])
+
+
+def build(config) -> Scene:
+
+    s = config.scene
+    d = s.dimension
+    p = _setup(config)
+    g0, density, pressure, cumulative = p["g0"], p["density"], p["pressure"], p["cumulative"]
+    width, columns, mass, kernel = p["width"], p["columns"], p["mass"], p["kernel"]
+    wall_bottom, wall_top = p["wall_bottom"], p["wall_top"]
+    scale_height = s.sound_speed**2 / g0
+    try:
+        column = strat.build_column(cumulative, density, s.height, width, mass, d, columns, wall_bottom, wall_top)
+    except strat.ProfileTooShort as err:
+        raise ConfigError("scene.resolution", s.resolution, (
+            f"too low: the particles are so heavy that the top wall layer ({wall_top:.4g} thick) needs more mass "
+            f"than the atmosphere holds above the column ({err}); use scene.resolution >= {MIN_RESOLUTION}")) from None
     count = len(column.positions)
     masses = np.full(count, mass)
     y = column.positions[:, -1]

@@ -59,14 +59,26 @@ def _lattice(count_x: int, y_lo: float, y_hi: float, rows: int):
     return np.stack([X.ravel() % 1.0, Y.ravel()], axis=1), dx * dy
 
 
-def build(config) -> Scene:
-
-    s = config.scene
+def _lattice_counts(s: SceneConfig) -> tuple[int, int, int, int]:
+    """(columns outside, columns inside, rows of each outer band, rows of the strip)."""
     n_outer = s.resolution
     n_inner = int(round(n_outer * np.sqrt(s.density_inner / s.density_outer)))
     # Even row counts keep the staggered rows periodic in y.
     rows_outer = max(2, 2 * int(round(0.25 * n_outer / 2)))
     rows_inner = max(2, 2 * int(round(0.5 * n_inner / 2)))
+    return n_outer, n_inner, rows_outer, rows_inner
+
+
+def particle_count(config) -> int:
+    """Exact: the three lattices of `build`, counted from the table."""
+    n_outer, n_inner, rows_outer, rows_inner = _lattice_counts(config.scene)
+    return 2 * n_outer * rows_outer + n_inner * rows_inner
+
+
+def build(config) -> Scene:
+
+    s = config.scene
+    n_outer, n_inner, rows_outer, rows_inner = _lattice_counts(s)
     parts = [
         _lattice(n_outer, 0.0, 0.25, rows_outer),
         _lattice(n_inner, 0.25, 0.75, rows_inner),

@@ -23,11 +23,20 @@ class SceneConfig(Table):
     pressure: float = option(1.0e-6, "ambient pressure floor", check=positive)
 
 
+def _count_axis(s) -> int:
+    return int(round(2 * s.extent * s.resolution))
+
+
+def particle_count(config) -> int:
+    """Exact: the lattice of `build`, (2 extent resolution)^d points."""
+    return _count_axis(config.scene) ** config.scene.dimension
+
+
 def build(config) -> Scene:
 
     s = config.scene
     d = s.dimension
-    count_axis = int(round(2 * s.extent * s.resolution))
+    count_axis = _count_axis(s)
     spacing = 2 * s.extent / count_axis
     axis = -s.extent + (np.arange(count_axis) + 0.5) * spacing
     positions = np.stack(np.meshgrid(*([axis] * d), indexing="ij"), axis=-1).reshape(-1, d)

@@ -17,7 +17,7 @@ from ..analysis.self_gravity import LaneEmden1
 from ..initial_conditions import Domain, InitialConditions, Scene
 from ..schema import ConfigError, Table, at_least, option, positive
 from ..smoothing.config import smoothing_lengths
-from ._sphere import stretched_sphere
+from ._sphere import lattice_ball_count, stretched_sphere
 from .evrard import require_self_gravity
 
 NAME = "polytrope"
@@ -31,6 +31,11 @@ class SceneConfig(Table):
                              "N ~ (pi/6) resolution^3 (16: 2144 particles)", check=at_least(4))
     mass: float = option(1.0, "total mass M", unit="mass", check=positive)
     radius: float = option(1.0, "radius R = pi alpha", unit="length", check=positive)
+
+
+def particle_count(config) -> int:
+    """Exact: the points of the lattice ball that is stretched (_sphere.lattice_ball_count)."""
+    return lattice_ball_count(config.scene.resolution)
 
 
 def build(config) -> Scene:

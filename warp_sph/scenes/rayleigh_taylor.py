@@ -128,8 +128,8 @@ def seed_velocity(s: SceneConfig, positions: np.ndarray) -> np.ndarray:
     return np.stack([np.zeros_like(vy), vy], axis=1)
 
 
-def build(config) -> Scene:
-
+def _setup(config):
+    """Field, profile, particle mass and wall thicknesses (no particles yet)."""
     s = config.scene
     if not s.interface < s.height:
         raise ConfigError("scene.interface", s.interface, f"must lie inside the column (0, scene.height = {s.height})")
@@ -142,6 +142,28 @@ def build(config) -> Scene:
     rho_min = min(s.density_bottom, s.density_top)
     walls = [s.wall_radii * kernel.support * strat.smoothing_length_at(config, mass, rho, rho_min, 2)
              for rho in (s.density_bottom, s.density_top)]
+    return g0, density, pressure, cumulative, spacing, mass, kernel, walls
+
+
+COUNT_IS_ESTIMATE = True
+SETUP_EVALUATES = True  # the hydrostatic pressure comes from an SPH density evaluation
+
+
+def particle_count(config) -> int:
+    """An estimate (the rows are not marched): the mass of gas and walls over the particle mass (the
+    uniform lattice: its one packing's area)."""
+    s = config.scene
+    _, _, _, cumulative, _, mass, _, walls = _setup(config)
+    if s.lattice == "uniform":
+        def cumulative(y):
+            return s.density_bottom * np.asarray(y, dtype=float)
+    return strat.estimate_count(cumulative, s.height, s.width, mass, *walls)
+
+
+def build(config) -> Scene:
+
+    s = config.scene
+    g0, density, pressure, cumulative, spacing, mass, kernel, walls = _setup(config)
     if s.lattice == "uniform":
         # One packing everywhere; the masses carry the profile (as in kelvin_helmholtz).
         columns = max(1, int(round(s.width / spacing)))

@@ -21,6 +21,10 @@ from ..smoothing.config import smoothing_lengths
 NAME = "riemann_1d"
 DESCRIPTION = "1D Riemann problem (Sod and Toro's tests): left/right states, frozen buffers at the ends"
 BUFFER_RADII = 4.0
+MIN_STATE_RADII = 2.0
+"""The least extent of each state inside scene.domain, in interaction radii (kernel support x h).
+Below it the state is a few particles wide and h spans the domain: at Sod's default eta 1.2 the
+limit is resolution 77 (probe in the module docstring)."""
 
 
 class FluidState(Table):
@@ -38,8 +42,9 @@ class SceneConfig(Table):
                                          check=increasing)
 
 
-def build(config) -> Scene:
-
+def _layout(config):
+    """The particle counts and extents of the tube, from the table alone (no arrays): shared by
+    `build` and `particle_count`."""
     s = config.scene
     x_min, x_max = s.domain
     if not x_min < s.x0 < x_max:
@@ -60,6 +65,56 @@ def build(config) -> Scene:
     live_lower, live_upper = x_min - min(reach_left, 2 * length), x_max + min(reach_right, 2 * length)
     count_left = int(np.floor((s.x0 - live_lower + buffer) / spacing_left))
     count_right = int(np.floor((live_upper - s.x0 + buffer) / spacing_right))
+    return {"mass": mass, "spacing_left": spacing_left, "spacing_right": spacing_right, "kernel": kernel,
+            "live_lower": live_lower, "live_upper": live_upper, "count_left": count_left,
+            "count_right": count_right}
+
+
+def particle_count(config) -> int:
+    """Exact: the left and right lattices of `build`, counted from the table."""
+    layout = _layout(config)
+    return layout["count_left"] + layout["count_right"]
+
+
+def check_resolution(config) -> None:
+    """Each state must span MIN_STATE_RADII interaction radii of the domain (see MIN_STATE_RADII)."""
+    s = config.scene
+    x_min, x_max = s.domain
+    kernel = get_smoothing_kernel(config.smoothing.kernel)
+    sm = config.smoothing
+    spacings = {"left": 1.0 / s.resolution, "right": s.left.density / (s.resolution * s.right.density)}
+    extents = {"left": s.x0 - x_min, "right": x_max - s.x0}
+    for side in ("left", "right"):
+        # uniform h comes from the largest spacing; per-particle and adaptive h from the side's own.
+        h = sm.h if sm.h is not None else sm.eta * (max(spacings.values()) if sm.h_mode == "uniform"
+                                                    else spacings[side])
+        radius = kernel.support * h
+        if MIN_STATE_RADII * radius <= extents[side]:
+            continue
+        if sm.h is not None:
+            raise ConfigError("smoothing.h", sm.h, (
+                f"too large for scene.domain: the {side} state spans {extents[side]:.4g} of it, less than "
+                f"{MIN_STATE_RADII:g} interaction radii ({kernel.support:g} h = {radius:.4g}); use "
+                f"smoothing.h <= {extents[side] / (MIN_STATE_RADII * kernel.support):.4g}"))
+        # The spacing that fits, and the resolution that gives it (spacing ~ 1 / resolution).
+        needed = int(np.ceil(s.resolution * MIN_STATE_RADII * radius / extents[side]))
+        raise ConfigError("scene.resolution", s.resolution, (
+            f"too low: the {side} state spans {extents[side]:.4g} of scene.domain, less than {MIN_STATE_RADII:g} "
+            f"interaction radii ({kernel.support:g} h = {radius:.4g} with smoothing.eta = {sm.eta:g}); "
+            f"use scene.resolution >= {needed}"))
+
+
+def build(config) -> Scene:
+
+    s = config.scene
+    check_resolution(config)
+    x_min, x_max = s.domain
+    gamma = config.eos.gamma
+    layout = _layout(config)
+    mass, spacing_left, spacing_right = layout["mass"], layout["spacing_left"], layout["spacing_right"]
+    kernel = layout["kernel"]
+    live_lower, live_upper = layout["live_lower"], layout["live_upper"]
+    count_left, count_right = layout["count_left"], layout["count_right"]
     x_left = s.x0 - (np.arange(count_left)[::-1] + 0.5) * spacing_left
     x_right = s.x0 + (np.arange(count_right) + 0.5) * spacing_right
     x = np.concatenate([x_left, x_right])

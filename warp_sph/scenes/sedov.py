@@ -26,6 +26,11 @@ class SceneConfig(Table):
     energy: float = option(1.0, "blast energy E", unit="energy", check=positive)
 
 
+def particle_count(config) -> int:
+    """Exact: resolution^d lattice points."""
+    return config.scene.resolution ** config.scene.dimension
+
+
 def build(config) -> Scene:
 
     s = config.scene
