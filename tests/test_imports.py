@@ -15,22 +15,24 @@ ROOT = "warp_sph"
 LAYERS = {
     # foundation: no solver, no config assembly
     "warp_sph.schema": 0, "warp_sph.precision": 0, "warp_sph.initial_conditions": 0, "warp_sph.schedules": 0,
-    "warp_sph.analysis": 0, "warp_sph.io": 0, "warp_sph.progress": 0,
+    "warp_sph.analysis": 0, "warp_sph.io": 0, "warp_sph.progress": 0, "warp_sph.interrupts": 0,
     # numerical building blocks
     "warp_sph.space": 1, "warp_sph.smoothing": 1, "warp_sph.neighbors": 1, "warp_sph.physics.terms": 1,
     "warp_sph.analysis.render": 1,  # SPH interpolation onto pixels uses the smoothing kernels
+    "warp_sph.input_checks": 1,  # degenerate input: the particles against the smoothing kernel
     # terms: each owns its config table, parameters, fields and wp.funcs
     "warp_sph.physics.eos": 2, "warp_sph.physics.viscosity": 2, "warp_sph.physics.conductivity": 2,
     "warp_sph.physics.smoothing_length": 2, "warp_sph.physics.gravity": 2,
     # the engine: state, the translation, the sweeps, the integrator
     "warp_sph.state": 3, "warp_sph.physics": 3, "warp_sph.parallel": 3, "warp_sph.integrators": 3, "warp_sph.diagnostics": 3,
-    "warp_sph.engine": 4,
+    "warp_sph.budget": 3,
+    "warp_sph.engine": 4, "warp_sph.devices": 4,
     # scenes make particles (they may evaluate the engine, never the reverse)
     "warp_sph.scenes": 5,
     # the one place where config meets the scene registry
     "warp_sph.config": 6,
     "warp_sph.simulation": 7,
-    "warp_sph.checkpoint": 8, "warp_sph.runner": 8, "warp_sph.config_reference": 8, "warp_sph.plot": 8, "warp_sph.run_series": 8,
+    "warp_sph.checkpoint": 8, "warp_sph.runner": 8, "warp_sph.resources": 8, "warp_sph.config_reference": 8, "warp_sph.plot": 8, "warp_sph.run_series": 8,
     "warp_sph.validation": 8,
     "warp_sph.cli": 9, "warp_sph.__main__": 9, "warp_sph": 9,
 }

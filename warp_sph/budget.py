@@ -121,6 +121,10 @@ class ConservationBudget:
         self.total_mass = float(masses.sum())
         self.impulse = np.zeros(self.dimension)
         self.work = 0.0
+        self.impulse_uncertainty = np.zeros(self.dimension)
+        self.work_uncertainty = 0.0
+        """Half the difference of the left and right Riemann sums: what the trapezoid cannot resolve of a
+        rate that changes between host checks (a wall push that rings with sound waves)."""
         self._last = None
         """(time, momentum rate, power) at the last host check."""
 
@@ -157,12 +161,20 @@ class ConservationBudget:
             if span > 0.0:
                 self.impulse += 0.5 * (f0 + force) * span
                 self.work += 0.5 * (p0 + power) * span
+                self.impulse_uncertainty += 0.5 * np.abs(force - f0) * span
+                self.work_uncertainty += 0.5 * abs(power - p0) * span
         self._last = (sim.time, force, power)
 
     def expected(self) -> dict[str, float]:
         """The change of each total that the budget accounts for (momentum_<axis>, total_energy)."""
         out = {f"momentum_{a}": float(self.impulse[k]) for k, a in enumerate(self.axes)}
         out["total_energy"] = float(self.work)
+        return out
+
+    def uncertainty(self) -> dict[str, float]:
+        """How far the budget of each total may be off (absolute; see impulse_uncertainty)."""
+        out = {f"momentum_{a}": float(self.impulse_uncertainty[k]) for k, a in enumerate(self.axes)}
+        out["total_energy"] = float(self.work_uncertainty)
         return out
 
     def describe(self) -> str:
@@ -176,13 +188,18 @@ class ConservationBudget:
 
     def state_dict(self) -> dict:
         last = None if self._last is None else [self._last[0], list(map(float, self._last[1])), self._last[2]]
-        return {"impulse": list(map(float, self.impulse)), "work": float(self.work), "last": last}
+        return {"impulse": list(map(float, self.impulse)), "work": float(self.work),
+                "impulse_uncertainty": list(map(float, self.impulse_uncertainty)),
+                "work_uncertainty": float(self.work_uncertainty), "last": last}
 
     def load_state_dict(self, data: dict | None) -> None:
         if not data:
             return
         self.impulse = np.asarray(data["impulse"], dtype=np.float64)
         self.work = float(data["work"])
+        self.impulse_uncertainty = np.asarray(data.get("impulse_uncertainty", np.zeros(self.dimension)),
+                                              dtype=np.float64)
+        self.work_uncertainty = float(data.get("work_uncertainty", 0.0))
         last = data.get("last")
         self._last = None if last is None else (float(last[0]), np.asarray(last[1], dtype=np.float64),
                                                 float(last[2]))
@@ -201,15 +218,19 @@ def residuals(initial: dict, final: dict, expected: dict, scales: dict) -> dict[
     return out
 
 
-def violations(residual: dict, point_mass: bool = False) -> list[tuple[str, float, float]]:
-    """(quantity, |residual|, tolerance) of what is not conserved. An external point mass exchanges
-    momentum with the gas (not in the budget): its momentum is not judged."""
+def violations(residual: dict, point_mass: bool = False, uncertainty: dict | None = None,
+               scales: dict | None = None) -> list[tuple[str, float, float]]:
+    """(quantity, residual, tolerance) of what is not conserved: |residual| beyond RESIDUAL_TOLERANCE plus
+    the budget's own uncertainty (ConservationBudget.uncertainty over the scale). An external point
+    mass exchanges momentum with the gas (not in the budget): its momentum is not judged."""
     out = []
     for key, value in residual.items():
         kind = "mass" if key == "mass" else "energy" if key == "total_energy" else "momentum"
         if kind == "momentum" and point_mass:
             continue
         tolerance = RESIDUAL_TOLERANCE[kind]
+        if uncertainty and scales and kind != "mass":
+            tolerance += uncertainty.get(key, 0.0) / (scales[kind] or 1.0)
         if not math.isfinite(value) or abs(value) > tolerance:
             out.append((key, float(value), tolerance))
     return out

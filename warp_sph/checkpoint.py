@@ -27,8 +27,8 @@ host check at or past each multiple of `output.checkpoint_interval`, and/or when
 Resume (``warp-sph run CONFIG --resume RUN_DIR``): the newest checkpoint that loads (an unreadable
 one is skipped with a warning) is restored into a Simulation built from CONFIG. CONFIG, after
 ``--set``/``--device``/``--precision``, must resolve to the checkpoint's config except for the keys
-in :data:`RESUME_MAY_CHANGE` (a longer ``time.t_end`` continues a finished run); pass
-``RUN_DIR/config.toml`` to continue exactly as started. Then ``sim.pvd`` and ``totals.csv`` are cut
+in :data:`RESUME_MAY_CHANGE` (a longer ``time.t_end`` continues a finished run, a smaller
+``time.cfl`` a crashed one); pass ``RUN_DIR/config.toml`` to continue exactly as started. Then ``sim.pvd`` and ``totals.csv`` are cut
 to times <= the checkpoint time, snapshot files past the checkpoint's snapshot counter, newer
 checkpoints and temporaries are removed, ``config.toml`` is rewritten and ``metadata.json`` gains a
 ``resumes`` entry. On the same device the continuation is bitwise identical to an uninterrupted run
@@ -71,12 +71,23 @@ _NAME = re.compile(r"checkpoint_(\d{5,})\.npz")
 
 RESUME_MAY_CHANGE = (
     "time.t_end",
+    "time.cfl",
+    "time.dt",
+    "output.interval",
     "output.directory",
     "output.checkpoint_interval",
     "output.checkpoint_wall_seconds",
+    "output.max_snapshots",
     "run.device",
+    "run.check_interval",
+    "run.sort_interval",
+    "run.graph",
+    "run.grid_cells_per_radius",
 )
-"""Config keys a resumed run may change; every other key must equal the checkpoint's."""
+"""Config keys a resumed run may change: they do not change the model (the time step control, the
+output cadence, where and how it runs; e.g. a crashed run continues with a smaller time.cfl). Every
+other key must equal the checkpoint's. A change leaves the continuation a different (valid) run, no
+longer bitwise equal to the uninterrupted one."""
 
 
 @dataclass
@@ -226,9 +237,6 @@ def config_differences(saved_text: str, config) -> list[tuple[str, object, objec
 def check_resumable(checkpoint: Checkpoint, config) -> None:
     """ConfigError unless `config` may continue `checkpoint` (see the module docstring)."""
     diffs = config_differences(checkpoint.run["config"], config)
-    interval = checkpoint.run.get("output_interval")
-    if interval is not None and not diffs and config.output_interval != interval:
-        diffs.append(("output.interval (resolved: t_end / 10 when unset)", interval, config.output_interval))
     if diffs:
         shown = "; ".join(f"{k}: checkpoint {a!r}, now {b!r}" for k, a, b in diffs[:6])
         more = f" (and {len(diffs) - 6} more)" if len(diffs) > 6 else ""

@@ -160,6 +160,8 @@ def load_config(source, overrides=(), device: str | None = None, precision: str 
             # The resolved config of a run directory: repeat the run there (and name it so).
             run_directory = path.parent.absolute()
             name = run_directory.name
+    if not isinstance(source, (Config, dict)):
+        _resolve_paths(data, Path(source).absolute().parent)
     parsed_overrides = []
     for item in overrides:
         key, sep, raw = item.partition("=")
@@ -175,6 +177,7 @@ def load_config(source, overrides=(), device: str | None = None, precision: str 
     for key, raw in parsed_overrides:
         if key != "preset":
             set_dotted(data, key, raw)
+    _resolve_paths(data, Path.cwd())  # paths given with --set: relative to where the command runs
     if device is not None:
         set_dotted(data, "run.device", device)
     if precision is not None:
@@ -184,6 +187,18 @@ def load_config(source, overrides=(), device: str | None = None, precision: str 
     config._preset = preset if preset is not None else inherited_preset
     config._source_run_directory = run_directory
     return config
+
+
+def _resolve_paths(data: dict, base: Path) -> None:
+    """Make the scene's path keys (SceneType.path_keys) absolute against `base`, so the resolved config
+    finds the file from anywhere (a run directory's config.toml too)."""
+    scene = data.get("scene")
+    if not isinstance(scene, dict) or scene.get("type") not in SCENES:
+        return
+    for key in SCENES[scene["type"]].path_keys:
+        value = scene.get(key)
+        if isinstance(value, str) and value and not Path(value).is_absolute():
+            scene[key] = str((base / value).resolve())
 
 
 def load_tables(data: dict) -> Tables:

@@ -44,7 +44,34 @@ numbers and values outside the allowed ones stop with a message naming the dotte
 Columns: *default* `required` means the key must be given; `unset` means the key is optional and
 absent by default (its description says what absence means). *Allowed* lists the choices and the
 value check; a blank cell means any value of the type.
+
+**Units.** warp_sph has no built-in units: every quantity is in *code units*, and a config is
+consistent in whatever units its numbers are written in (lengths, masses and times of your choice;
+velocity = length/time, pressure = mass/(length^(d-2) time^2) in d dimensions, energy = mass
+length^2/time^2). The *unit* column names the dimension of each key. Gravity has one constant,
+`physics.gravity.G`, 1 by default (the usual N-body units G = M = R = 1 of the Evrard collapse and the
+polytrope); set it to G in your units, e.g. 6.674e-8 for cgs.
 """
+
+
+def _presets_section() -> list[str]:
+    """The presets and the keys each sets (config.PRESETS)."""
+    from .config import PRESETS
+
+    keys = sorted({key for preset in PRESETS.values() for key in preset})
+    lines = ["## preset\n",
+             "A top-level `preset = \"...\"` (or `--set preset=...`) sets the keys below over the file's values;",
+             "`--set` on single keys still wins (defaults < file < preset < `--set` < `--device`/`--precision`).",
+             "Viscosity keys apply only where the scene enables viscosity; a preset never enables a term. The",
+             "resolved config (a run's `config.toml`) holds the keys it set, with a comment naming it, and",
+             "`metadata.json` its name (`preset`).\n",
+             "| preset | " + " | ".join(f"`{k}`" for k in keys) + " |",
+             "| --- |" + " --- |" * len(keys)]
+    for name, values in PRESETS.items():
+        lines.append(f"| **{name}** | " + " | ".join(f"`{_toml(values[k])}`" if k in values else "" for k in keys)
+                     + " |")
+    lines.append("")
+    return lines
 
 
 def _toml(value: Any) -> str:
@@ -131,6 +158,7 @@ def generate() -> str:
     contents = ["Tables: [`[scene]`](#scene) (" + ", ".join(
         f"[`{s['scene_type']}`](#scenetype--{s['scene_type']})" for s in scenes) + ")"]
     contents += [f"[`[{s['title']}]`](#{s['title']})" for s in common]
+    contents.append("[`preset`](#preset)")
     lines.append(" · ".join(contents) + "\n")
 
     lines.append("## scene\n")
@@ -164,6 +192,7 @@ def generate() -> str:
         lines.append(f"`[{s['title']}]` ({status}): {top['doc']}.\n")
         lines += _key_table(s["rows"])
         lines.append("")
+    lines += _presets_section()
     return "\n".join(lines).rstrip("\n") + "\n"
 
 

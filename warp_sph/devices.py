@@ -60,8 +60,8 @@ def resolve(config):
     if name.startswith("cuda") and not wp.is_cuda_available():
         found = ", ".join(str(d) for d in wp.get_devices())
         raise ConfigError("run.device", name, "", message=(
-            f"config key 'run.device' = {name!r}: this machine has no CUDA device (Warp found: {found}; no NVIDIA "
-            f"GPU or driver was found): use --device cpu, or auto to take a GPU when there is one"))
+            f"config key 'run.device' = {name!r}: not available: this machine has no CUDA device (Warp found only "
+            f"{found}: no NVIDIA GPU or driver); use --device cpu, or auto to take a GPU when there is one"))
     try:
         return resolve_device(name)
     except ValueError as err:

@@ -101,13 +101,17 @@ class Engine:
                 if not self.solver.adapt_grid(self.state):
                     break
                 self.solver.evaluate(self.state)
-            if initial.internal_energies is not None:
-                # The density depends on positions and masses only (h too): set A from u, then
+            if initial.internal_energies is not None or initial.pressures is not None:
+                # The density depends on positions and masses only (h too): set A from u (or P), then
                 # recompute pressures and forces with it.
                 gamma = config.eos.gamma
                 rho = self.state.get_field("density").astype(np.float64)
-                u = initial.internal_energies[self.state.get_field("particle_id")]
-                self.state.set_field("entropy", (gamma - 1.0) * u / rho ** (gamma - 1.0))
+                ids = self.state.get_field("particle_id")
+                if initial.internal_energies is not None:
+                    entropy = (gamma - 1.0) * initial.internal_energies[ids] / rho ** (gamma - 1.0)
+                else:
+                    entropy = initial.pressures[ids] / rho**gamma
+                self.state.set_field("entropy", entropy)
                 self.solver.evaluate(self.state)
 
     @property

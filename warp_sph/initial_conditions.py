@@ -81,6 +81,8 @@ class InitialConditions:
     t = 0 by A_i = (gamma - 1) u_i / rho_i^(gamma - 1) with the SPH density of the initial positions
     (the GADGET-2 convention for initial conditions given in u), so that E_th(0) = sum m_i u_i exactly;
     `entropies` then only needs to be a valid placeholder."""
+    pressures: np.ndarray | None = None
+    """Optional pressures P_i (N,), the same way: A_i = P_i / rho_i^gamma with the SPH density at t = 0."""
 
     def __post_init__(self):
         d = self.domain.dimension
@@ -98,6 +100,15 @@ class InitialConditions:
             if len(bad):
                 raise ValueError(f"internal_energies[{bad[0]}] = {self.internal_energies[bad[0]]}: must be finite "
                                  f"and >= 0 ({len(bad)} particles fail)")
+        if self.pressures is not None:
+            if self.internal_energies is not None:
+                raise ValueError("give internal_energies or pressures, not both")
+            self.pressures = _as_1d(self.pressures, n, "pressures")
+            bad = np.flatnonzero(~(np.isfinite(self.pressures) & (self.pressures >= 0)))
+            if len(bad):
+                raise InitialConditionsError(f"pressures[{bad[0]}] = {self.pressures[bad[0]]}: must be finite and >= 0 "
+                                             f"({len(bad)} particles fail)", "pressures", int(bad[0]),
+                                             self.pressures[bad[0]])
         if self.frozen is not None:
             self.frozen = np.asarray(self.frozen, dtype=bool).reshape(-1)
             if len(self.frozen) != n:

@@ -51,9 +51,10 @@ def check_equation_of_state(config, initial) -> None:
     info = np.finfo(numpy_dtype(precision))
     log_max, log_min = math.log(float(info.max)), math.log(float(info.tiny))
     entropies = initial.entropies
-    if initial.internal_energies is not None:
-        return  # the entropies are set from u and the SPH density at t = 0 (Engine)
-    cast = entropies.astype(numpy_dtype(precision))
+    if initial.internal_energies is not None or initial.pressures is not None:
+        return  # the entropies are set from u or P and the SPH density at t = 0 (Engine)
+    with np.errstate(over="ignore"):
+        cast = entropies.astype(numpy_dtype(precision))
     bad = np.flatnonzero(~np.isfinite(cast) | ((cast == 0) & (entropies > 0)))
     if len(bad):
         raise ConfigError("eos.gamma", gamma, (
@@ -147,10 +148,13 @@ def check_neighbours(sim, config, warn=None) -> None:
         return
     key, value = ("smoothing.h", config.smoothing.h) if config.smoothing.h is not None else (
         "smoothing.eta", config.smoothing.eta)
-    spacing = float(np.median((m[live] / rho[live]) ** (1.0 / d)))
+    # The mean spacing of the live particles: the volume they span (the box along periodic axes) per particle.
+    x = sim.get("position", order="memory").reshape(len(m), d)[live]
+    extents = [sim.domain.lengths[a] if sim.domain.periodic[a] else float(np.ptp(x[:, a])) for a in range(d)]
+    spacing = (float(np.prod(extents)) / max(len(x), 1)) ** (1.0 / d)
     radius = kernel.support * float(np.median(h[live]))
     text = (f"{lonely} of {int(np.count_nonzero(live))} particles have no neighbour within one interaction radius "
-            f"({kernel.support:g} h = {radius:.4g}, median; the particle spacing is ~{spacing:.4g})")
+            f"({kernel.support:g} h = {radius:.4g}, median; the mean particle spacing is {spacing:.4g})")
     if lonely == int(np.count_nonzero(live)):
         hint = f"raise {key}"
         raise ConfigError(key, value, f"the smoothing length is too small: {text}, so nothing would happen; {hint} "

@@ -26,6 +26,10 @@ MAX_GRID_CELLS = 1 << 26
 """Upper bound on hashed cells (two int32 per cell): 512 MiB of cell tables at most."""
 
 
+class GridTooLargeError(ValueError):
+    """The interaction radius is so small against a periodic box that the cells would not fit."""
+
+
 class NeighborGrid:
     """Owns the HashGrid (keep the Python object alive while kernels use its id)."""
 
@@ -79,7 +83,8 @@ class NeighborGrid:
         while dims[0] * dims[1] * dims[2] > MAX_GRID_CELLS:
             open_axes = [a for a in range(dimension) if not domain.periodic[a] and dims[a] > 3]
             if not open_axes:
-                raise ValueError(f"neighbour grid of {dims} cells is too large: use fewer particles or a larger h")
+                raise GridTooLargeError(f"neighbour grid of {dims} cells is too large: use fewer particles or a "
+                                        f"larger h")
             widest = max(open_axes, key=lambda a: dims[a])
             dims[widest] = max(3, dims[widest] // 2)
         self.dims = tuple(dims)

@@ -44,6 +44,7 @@ from .devices import CompileNotice, resolve
 from .initial_conditions import InitialConditionsError
 from .input_checks import check_initial_conditions, check_neighbours, explain_build_error
 from .interrupts import InterruptGuard, Interrupted
+from .neighbors import GridTooLargeError
 from .scenes import build_scene
 from .schedules import Callback, IterationInterval
 from .schema import ConfigError, to_dict
@@ -244,6 +245,11 @@ def _build(config, device, keep_last_good: bool):
         raise (explained or SetupError(str(err))) from err
     except NonFiniteStateError as err:
         raise SetupError(f"the initial state is not valid: {err}") from err
+    except GridTooLargeError as err:
+        key = "smoothing.h" if config.smoothing.h is not None else "smoothing.eta"
+        raise ConfigError(key, config.smoothing.h or config.smoothing.eta, (
+            f"the smoothing length is too small for the box ({err}): particles would have no neighbours; "
+            f"h ~ 1.2 particle spacings is usual")) from err
     except ValueError as err:
         raise SetupError(str(err)) from err
     check_neighbours(sim, config)
@@ -338,7 +344,9 @@ def _execute(sim: Simulation, config, t_end: float, *, run_dir, metadata: dict, 
     prior_wall = float(checkpoint.run.get("wall_seconds", 0.0)) if checkpoint is not None else 0.0
     display = RunProgress(log, progress, t_end, sim.state.particle_count, start_time, start_step)
     warned: set[str] = set()
-    interval_start = [dict(initial_totals), dict(budget.expected())]
+    # The interval a snapshot judges starts at the previous snapshot (a resumed run: at the checkpoint).
+    interval_start = [dict(initial_totals) if checkpoint is None else sim.totals(), dict(budget.expected()),
+                      dict(budget.uncertainty())]
 
     def update_status(status: str, s: Simulation, **extra):
         if run_dir is None:
@@ -375,18 +383,20 @@ def _execute(sim: Simulation, config, t_end: float, *, run_dir, metadata: dict, 
     def judge_interval(s: Simulation, totals: dict):
         """Warn (once per quantity) when the interval since the last snapshot was not conserving."""
         expected_now = budget.expected()
-        before, expected_before = interval_start
+        uncertainty_now = budget.uncertainty()
+        before, expected_before, uncertainty_before = interval_start
         change = {k: expected_now.get(k, 0.0) - expected_before.get(k, 0.0) for k in expected_now}
+        spread = {k: uncertainty_now.get(k, 0.0) - uncertainty_before.get(k, 0.0) for k in uncertainty_now}
         residual = budgets.residuals(before, totals, change, scales)
-        interval_start[:] = [dict(totals), dict(expected_now)]
-        for key, value, tolerance in budgets.violations(residual, point_mass=budget.point_mass):
+        interval_start[:] = [dict(totals), dict(expected_now), dict(uncertainty_now)]
+        for key, value, tolerance in budgets.violations(residual, budget.point_mass, spread, scales):
             if key in warned:
                 continue
             warned.add(key)
             hint = (f"the time step may be too coarse for this flow (time.cfl = {config.time.cfl}): try a smaller "
                     "time.cfl" if key == "total_energy" else "this should not happen: please report it")
             print(f"warp-sph: warning: {key.replace('_', ' ')} changed by {value:+.3g} of its scale between "
-                  f"t = {before_time[0]:.6g} and {s.time:.6g} (beyond the tolerance {tolerance:g} of "
+                  f"t = {before_time[0]:.6g} and {s.time:.6g} (beyond the tolerance {tolerance:.3g} of "
                   f"{_scale_name(key)}; boundary work and external fields accounted for): {hint}",
                   file=sys.stderr, flush=True)
         before_time[0] = s.time
@@ -510,7 +520,7 @@ def _execute(sim: Simulation, config, t_end: float, *, run_dir, metadata: dict, 
         budget=expected if budget.active else {},
         budget_description=budget.describe(),
         scales=final_scales,
-        violations=budgets.violations(residual, point_mass=budget.point_mass),
+        violations=budgets.violations(residual, budget.point_mass, budget.uncertainty(), final_scales),
         energy_reference=ENERGY_REFERENCE + (" + |E_pot|" if self_gravity else ""),
         files=files,
         checkpoints=checkpoint_files,

@@ -54,6 +54,7 @@ __all__ = [
     "increasing",
     "invalid",
     "load_toml",
+    "minimum",
     "option",
     "parse",
     "positive",
@@ -132,6 +133,11 @@ all_positive = Check("every element > 0", lambda value: all(v > 0 for v in value
 
 def at_least(x: float) -> Check:
     return Check(f">= {x!r}", lambda value: value >= x)
+
+
+def minimum(x: int, why: str) -> Check:
+    """>= x, with the reason in the error (a scene's least resolution)."""
+    return Check(f">= {x!r}", lambda value: value >= x, f"must be >= {x!r}: {why}")
 
 
 def greater_than(x: float) -> Check:

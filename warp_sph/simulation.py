@@ -45,6 +45,15 @@ class TimeStepCollapseError(NonFiniteStateError):
 COLLAPSE_FACTOR = 1e-10
 """A CFL time step this much smaller than the span being advanced counts as a collapse (10^10 steps)."""
 
+LAST_GOOD_DROP = 1e3
+"""A host check whose CFL time step fell by more than this factor since the previous one does not become
+the last good state (restored on a failure). Flows change dt by far less between checks (at most
+run.check_interval steps); a run blowing up divides it by ~10-20 every step (Sod at time.cfl = 4:
+the state after 4 steps has max |v| 2e5 and P 9e7, its dt 1e-6 against 0.16 at t = 0)."""
+
+RELEARN_CHECKS = 8
+"""Host checks after which a smaller time step that did not fail is the flow's own (see LAST_GOOD_DROP)."""
+
 ARRAY_OPTIONS = {
     "integrator": "integrator.scheme",
     "cfl": "time.cfl",
@@ -80,9 +89,13 @@ class Simulation(Engine):
         self._dt = 0.0
         self._steps = 0
         self._last_good = None
+        self._good_dts, self._suspect_checks = [], 0
         if keep_last_good:
             self._last_good = {name: wp.empty_like(getattr(self.state, name)) for name in self.layout.persistent_names}
+            self._cfl_probe = wp.zeros(1, dtype=wp.float64, device=self.device)
         self.check_finite()
+        if keep_last_good:
+            self._good_dts = [self._cfl_time_step()]
 
     # --- construction -------------------------------------------------------------------------
     @classmethod
@@ -210,7 +223,8 @@ class Simulation(Engine):
                 self.check_finite(remember=False)
                 if self._time < t_stop:
                     self._check_collapse(t_stop - start_time)
-                self._save_last_good()
+                if self._time_step_healthy():
+                    self._save_last_good()
                 if self.solver.adapt_grid(self.state):
                     self.integrator.derived_fields_current = False
                 if self._steps == steps_before and self._time < t_stop:
@@ -218,6 +232,40 @@ class Simulation(Engine):
                 final = self._time >= t_end or (max_steps is not None and self._steps >= max_steps)
                 run_due(callbacks, self, final=final)
         return True
+
+    def _cfl_time_step(self) -> float:
+        """C min_i h_i / v_sig,i of the current state (one reduction; 1e300 when nothing moves)."""
+        probe = self._cfl_probe
+        probe.fill_(1.0e300)
+        s = self.state
+        wp.launch(self.integrator._reduce_dt, dim=s.particle_count,
+                  inputs=[s.smoothing_length, s.signal_velocity, float(self.config.time.cfl)], outputs=[probe],
+                  device=self.device)
+        return float(probe.numpy()[0])
+
+    def _time_step_healthy(self) -> bool:
+        """False when the CFL time step of the state fell by more than LAST_GOOD_DROP below that of the
+        last good state: the signature of a run blowing up (velocities growing every step) long before
+        the collapse check fires, so that state is not remembered as the last good one. A flow that
+        keeps the smaller time step for RELEARN_CHECKS host checks without failing is taken as it is
+        (the reference: the largest dt of the last RELEARN_CHECKS good checks).
+        Only with keep_last_good (one reduction per host check)."""
+        if self._last_good is None:
+            return True
+        dt = self._cfl_time_step()
+        # The reference is the largest dt of the last good checks: a blow-up shrinks dt at every step,
+        # so a run checked every step must not ratchet its reference down with it.
+        reference = max(self._good_dts, default=None)
+        if reference is None or dt >= 1.0e299 or dt * LAST_GOOD_DROP >= reference:
+            self._good_dts.append(dt)
+            del self._good_dts[:-RELEARN_CHECKS]
+            self._suspect_checks = 0
+            return True
+        self._suspect_checks += 1
+        if self._suspect_checks >= RELEARN_CHECKS:
+            self._good_dts, self._suspect_checks = [dt], 0
+            return True
+        return False
 
     def _check_collapse(self, span: float):
         if self._dt <= 0.0 or self.config.time.dt is not None:

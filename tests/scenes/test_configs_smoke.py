@@ -20,7 +20,9 @@ CONFIGS = sorted((REPO / "configs").glob("*.toml"))
 STEPS = 3
 # Small enough to take seconds on 2 CPU cores; a new scene type needs an entry here.
 SMALL_RESOLUTION = {"riemann_1d": 100, "kelvin_helmholtz": 24, "sedov": 8, "gresho": 16, "noh": 16,
-                    "hydrostatic_atmosphere": 24, "rayleigh_taylor": 16, "evrard": 8, "polytrope": 8}
+                    "hydrostatic_atmosphere": 24, "rayleigh_taylor": 16, "evrard": 8, "polytrope": 8,
+                    "particles_file": None}
+"""None: a scene without a resolution (its size is its file's)."""
 
 
 def test_configs_exist():
@@ -35,8 +37,9 @@ def test_config_runs_a_few_steps(config, tmp_path):
     out = tmp_path / "run"
     stdout, stderr = io.StringIO(), io.StringIO()
     with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
-        rc = main(["run", str(config), "--out", str(out), "--max-steps", str(STEPS), "--quiet",
-                   "--set", f"scene.resolution={SMALL_RESOLUTION[scene_type]}"])
+        resolution = SMALL_RESOLUTION[scene_type]
+        rc = main(["run", str(config), "--out", str(out), "--max-steps", str(STEPS), "--quiet"]
+                  + ([] if resolution is None else ["--set", f"scene.resolution={resolution}"]))
     assert rc == 0, stderr.getvalue()
     assert "stopped at --max-steps" in stdout.getvalue()
 

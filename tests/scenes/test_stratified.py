@@ -78,7 +78,8 @@ def test_atmosphere_particles_follow_the_profile_with_equal_masses():
 
 
 def test_stratified_scenes_need_a_downward_uniform_field():
-    with pytest.raises(ConfigError, match=r"scene\.width.*too narrow"):
+    # 8 columns across the box: h near the top would exceed the periodic limit (the scene's minimum).
+    with pytest.raises(ConfigError, match=r"scene\.resolution.*8 columns.*fewer than 10.*>= 38"):
         build_scene(load_config(atmosphere_config(resolution=32, width=0.25)))
     data = atmosphere_config()
     del data["physics"]

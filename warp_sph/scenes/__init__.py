@@ -16,11 +16,11 @@ from typing import Callable, Literal
 from pydantic import create_model
 
 from ..initial_conditions import Scene
-from . import evrard, gresho, hydrostatic_atmosphere, kelvin_helmholtz, noh, polytrope, rayleigh_taylor
-from . import riemann_1d, sedov
+from . import evrard, gresho, hydrostatic_atmosphere, kelvin_helmholtz, noh, particles_file, polytrope
+from . import rayleigh_taylor, riemann_1d, sedov
 
 SCENE_MODULES = (riemann_1d, kelvin_helmholtz, sedov, gresho, noh, hydrostatic_atmosphere, rayleigh_taylor, evrard,
-                 polytrope)
+                 polytrope, particles_file)
 
 
 @dataclass(frozen=True)
@@ -36,6 +36,8 @@ class SceneType:
     min_resolution: int | None = None
     setup_evaluates: bool = False
     """The set-up evaluates an Engine of the particles (device memory of its own while it runs)."""
+    path_keys: tuple = ()
+    """Keys of the table that are paths (resolved against the config file's folder)."""
 
 
 def scene_type(module) -> SceneType:
@@ -43,7 +45,7 @@ def scene_type(module) -> SceneType:
                          type=(Literal[module.NAME], module.NAME))
     return SceneType(module.NAME, module.DESCRIPTION, table, module.build, module.particle_count,
                      getattr(module, "COUNT_IS_ESTIMATE", False), getattr(module, "MIN_RESOLUTION", None),
-                     getattr(module, "SETUP_EVALUATES", False))
+                     getattr(module, "SETUP_EVALUATES", False), tuple(getattr(module, "PATH_KEYS", ())))
 
 
 SCENES: dict[str, SceneType] = {module.NAME: scene_type(module) for module in SCENE_MODULES}

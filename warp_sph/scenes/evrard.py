@@ -21,13 +21,15 @@ from ._sphere import lattice_ball_count, stretched_sphere
 
 NAME = "evrard"
 DESCRIPTION = "Evrard (1988) collapse of a cold rho ~ 1/r gas sphere under self-gravity, 3D, open"
+MIN_RESOLUTION = 4
+"""The lattice ball needs 8 points (32 at 4); tried 4, 5, 6, 8, 10: all run to t_end."""
 BOX_RADII = 4.0
 """Half side of the neighbour-grid box in units of R (particles beyond it alias onto its cells: allowed)."""
 
 
 class SceneConfig(Table):
     resolution: int = option(20, "lattice points across the diameter of the uniform sphere that is stretched; "
-                             "N ~ (pi/6) resolution^3 (20: 4185 particles)", check=at_least(4))
+                             "N ~ (pi/6) resolution^3 (20: 4185 particles)", check=at_least(MIN_RESOLUTION))
     mass: float = option(1.0, "total mass M", unit="mass", check=positive)
     radius: float = option(1.0, "radius R", unit="length", check=positive)
     internal_energy: float = option(0.05, "specific internal energy u, in units of G M / R", check=positive)

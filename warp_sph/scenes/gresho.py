@@ -15,10 +15,12 @@ from ..smoothing.config import smoothing_lengths
 
 NAME = "gresho"
 DESCRIPTION = "2D Gresho-Chan vortex, periodic unit square (steady state)"
+MIN_RESOLUTION = 8
+"""The vortex (r < 0.4) spans 6 particles at 8; tried 8, 10, 12, 16 to t = 0.5: all run."""
 
 
 class SceneConfig(Table):
-    resolution: int = option(64, "particles per unit length", check=at_least(8))
+    resolution: int = option(64, "particles per unit length", check=at_least(MIN_RESOLUTION))
     density: float = option(1.0, "uniform density", check=positive)
 
 

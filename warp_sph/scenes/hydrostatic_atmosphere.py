@@ -29,13 +29,19 @@ import math
 import numpy as np
 
 from ..initial_conditions import InitialConditions, Scene
-from ..schema import ConfigError, Table, at_least, option, positive
+from ..schema import ConfigError, Table, at_least, minimum, option, positive
 from ..smoothing import get_smoothing_kernel
 from ..smoothing.config import smoothing_lengths
 from . import _stratified as strat
 
 NAME = "hydrostatic_atmosphere"
-MIN_RESOLUTION = 4  # provisional
+MIN_RESOLUTION = 8
+MIN_COLUMNS = 10
+"""Found by trying the shipped config: in 1D up to 6 the particles are so heavy that the top wall layer
+needs more mass than the atmosphere holds above the column (M(y) -> rho0 H: the rows cannot be placed),
+8 builds; in 2D up to resolution 18 (9 columns at scene.width = 0.5) the adaptive h near the top
+exceeds the periodic limit width / (2 x support), 19 and 20 (10 columns) build: 2D needs 10 columns,
+resolution 20 at the default width."""
 DESCRIPTION = "isothermal atmosphere at rest in a uniform field, periodic in x, frozen walls top and bottom"
 
 
@@ -43,7 +49,8 @@ class SceneConfig(Table):
     dimension: int = option(2, "1 (a vertical column) or 2 (periodic in x)", choices=(1, 2))
     resolution: int = option(64, "1D: particles per unit length at mid-height; 2D: columns per unit width (the "
                              "mid-height rows are a hexagonal packing of that spacing)", unit="1/length",
-                             check=at_least(4))
+                             check=minimum(MIN_RESOLUTION, "below it the wall layers cannot be placed (2D needs "
+                                           f"{MIN_COLUMNS} columns: 20 at scene.width = 0.5)"))
     density: float = option(1.0, "rho0 at y = 0", unit="mass/length^d", check=positive)
     sound_speed: float = option(1.0, "isothermal sound speed c: P = rho c^2, H = c^2 / g0", unit="length/time",
                                 check=positive)
@@ -117,6 +124,12 @@ def build(config) -> Scene:
 
     s = config.scene
     d = s.dimension
+    if d == 2 and round(s.width * s.resolution) < MIN_COLUMNS:
+        least = int(np.ceil((MIN_COLUMNS - 0.5) / s.width))
+        raise ConfigError("scene.resolution", s.resolution, (
+            f"too low in 2D: {round(s.width * s.resolution)} columns across scene.width = {s.width}, fewer than "
+            f"{MIN_COLUMNS}: h near the top of the column then exceeds the periodic limit of the box; use "
+            f"scene.resolution >= {least}"))
     p = _setup(config)
     g0, density, pressure, cumulative = p["g0"], p["density"], p["pressure"], p["cumulative"]
     width, columns, mass, kernel = p["width"], p["columns"], p["mass"], p["kernel"]

@@ -15,10 +15,12 @@ from ..smoothing.config import smoothing_lengths
 
 NAME = "kelvin_helmholtz"
 DESCRIPTION = "2D Kelvin-Helmholtz instability (McNally, Lyra & Passy 2012), periodic unit square"
+MIN_RESOLUTION = 8
+"""Two rows per band at 8 (the staggered lattice's least); tried 8, 12, 16 to t = 0.5: all run."""
 
 
 class SceneConfig(Table):
-    resolution: int = option(128, "particles per unit length in the outer gas", check=at_least(8))
+    resolution: int = option(128, "particles per unit length in the outer gas", check=at_least(MIN_RESOLUTION))
     density_outer: float = option(1.0, "rho_1, outside the strip", check=positive)
     density_inner: float = option(2.0, "rho_2, in the strip 0.25 < y < 0.75", check=positive)
     velocity_outer: float = option(0.5, "U_1", unit="length/time")

@@ -9,16 +9,21 @@ the gas outside keeps streaming in, so the solution is valid for r < extent - t.
 import numpy as np
 
 from ..initial_conditions import Domain, InitialConditions, Scene
-from ..schema import Table, option, positive
+from ..schema import Table, minimum, option, positive
 from ..smoothing.config import smoothing_lengths
 
 NAME = "noh"
 DESCRIPTION = "Noh implosion (2D/3D), cold gas converging on the origin, open box"
+MIN_RESOLUTION = 8
+"""Found by trying the 2D config to t = 0.6: the shocked region (r < 0.7 t/3) holds 0 particles at
+resolution 2, 4 at 4, 12 at 6, 24 at 8, with mean density 3.6, 4.8, 6.0 there (16 exact; 10.1 at 16,
+12.3 at 24): from 8 the shocked gas is a region of particles, not a few."""
 
 
 class SceneConfig(Table):
     dimension: int = option(2, "2 or 3", choices=(2, 3))
-    resolution: int = option(100, "particles per unit length", check=positive)
+    resolution: int = option(100, "particles per unit length", check=minimum(
+        MIN_RESOLUTION, "below it the shocked region holds only a few particles"))
     extent: float = option(1.0, "half side of the particle box", unit="length", check=positive)
     pressure: float = option(1.0e-6, "ambient pressure floor", check=positive)
 

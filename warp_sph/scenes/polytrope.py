@@ -22,13 +22,15 @@ from .evrard import require_self_gravity
 
 NAME = "polytrope"
 DESCRIPTION = "Lane-Emden n = 1 polytrope (P = K rho^2) in hydrostatic equilibrium under self-gravity, 3D"
+MIN_RESOLUTION = 4
+"""The lattice ball needs 8 points (32 at 4); tried 4, 5, 6, 8, 10: all run to t_end."""
 BOX_RADII = 3.0
 """Half side of the neighbour-grid box in units of R."""
 
 
 class SceneConfig(Table):
     resolution: int = option(16, "lattice points across the diameter of the uniform sphere that is stretched; "
-                             "N ~ (pi/6) resolution^3 (16: 2144 particles)", check=at_least(4))
+                             "N ~ (pi/6) resolution^3 (16: 2144 particles)", check=at_least(MIN_RESOLUTION))
     mass: float = option(1.0, "total mass M", unit="mass", check=positive)
     radius: float = option(1.0, "radius R = pi alpha", unit="length", check=positive)
 

@@ -48,18 +48,23 @@ import math
 import numpy as np
 
 from ..initial_conditions import InitialConditions, Scene
-from ..schema import ConfigError, Table, at_least, option, positive
+from ..schema import ConfigError, Table, at_least, minimum, option, positive
 from ..smoothing import get_smoothing_kernel
 from ..smoothing.config import smoothing_lengths
 from . import _stratified as strat
 
 NAME = "rayleigh_taylor"
 DESCRIPTION = "2D Rayleigh-Taylor instability (Abel 2011; Hopkins 2015): heavy over light gas, walls top and bottom"
+MIN_RESOLUTION = 14
+"""Found by trying the shipped config: up to 13 the adaptive h of the light gas exceeds the periodic
+limit width / (2 x support) (scene.width error); from 14 it builds. The mode grows only from ~48
+(0 at 32, 0.59 at 48: see above)."""
 
 
 class SceneConfig(Table):
     resolution: int = option(64, "particles per unit length in the light (lower) gas", unit="1/length",
-                             check=at_least(8))
+                             check=minimum(MIN_RESOLUTION, "below it (at scene.width = 0.5) h exceeds the periodic "
+                                           "limit of the box; the instability itself grows from ~48"))
     width: float = option(0.5, "period in x", unit="length", check=positive)
     height: float = option(1.0, "height of the gas column", unit="length", check=positive)
     interface: float = option(0.5, "height y_i of the interface", unit="length",

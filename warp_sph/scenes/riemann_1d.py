@@ -21,10 +21,12 @@ from ..smoothing.config import smoothing_lengths
 NAME = "riemann_1d"
 DESCRIPTION = "1D Riemann problem (Sod and Toro's tests): left/right states, frozen buffers at the ends"
 BUFFER_RADII = 4.0
-MIN_STATE_RADII = 2.0
-"""The least extent of each state inside scene.domain, in interaction radii (kernel support x h).
-Below it the state is a few particles wide and h spans the domain: at Sod's default eta 1.2 the
-limit is resolution 77 (probe in the module docstring)."""
+MIN_STATE_LENGTHS = 2.5
+"""The least extent of each state inside scene.domain, in smoothing lengths h. Found by trying Sod
+(uniform h = 1.2 x the right state's spacing, L1 density error at t = 0.2): 0.11, 0.10, 0.097 at
+resolution 20, 30, 40 (the error does not fall: h spans the right state), then first order from 50:
+0.084, 0.069 at 60, 0.054 at 80, 0.048 at 100, 0.027 at 200, 0.014 at 400. At resolution 48 the right
+state spans 2.5 h."""
 
 
 class FluidState(Table):
@@ -77,10 +79,10 @@ def particle_count(config) -> int:
 
 
 def check_resolution(config) -> None:
-    """Each state must span MIN_STATE_RADII interaction radii of the domain (see MIN_STATE_RADII)."""
+    """Each state must span MIN_STATE_LENGTHS smoothing lengths of scene.domain (ConfigError naming
+    scene.resolution, or smoothing.h when it is given)."""
     s = config.scene
     x_min, x_max = s.domain
-    kernel = get_smoothing_kernel(config.smoothing.kernel)
     sm = config.smoothing
     spacings = {"left": 1.0 / s.resolution, "right": s.left.density / (s.resolution * s.right.density)}
     extents = {"left": s.x0 - x_min, "right": x_max - s.x0}
@@ -88,20 +90,19 @@ def check_resolution(config) -> None:
         # uniform h comes from the largest spacing; per-particle and adaptive h from the side's own.
         h = sm.h if sm.h is not None else sm.eta * (max(spacings.values()) if sm.h_mode == "uniform"
                                                     else spacings[side])
-        radius = kernel.support * h
-        if MIN_STATE_RADII * radius <= extents[side]:
+        if MIN_STATE_LENGTHS * h <= extents[side] * (1.0 + 1e-12):
             continue
         if sm.h is not None:
             raise ConfigError("smoothing.h", sm.h, (
                 f"too large for scene.domain: the {side} state spans {extents[side]:.4g} of it, less than "
-                f"{MIN_STATE_RADII:g} interaction radii ({kernel.support:g} h = {radius:.4g}); use "
-                f"smoothing.h <= {extents[side] / (MIN_STATE_RADII * kernel.support):.4g}"))
-        # The spacing that fits, and the resolution that gives it (spacing ~ 1 / resolution).
-        needed = int(np.ceil(s.resolution * MIN_STATE_RADII * radius / extents[side]))
+                f"{MIN_STATE_LENGTHS:g} smoothing lengths; use smoothing.h <= "
+                f"{extents[side] / MIN_STATE_LENGTHS:.4g}"))
+        # h ~ 1 / resolution: the resolution that brings h down to the state's extent / MIN_STATE_LENGTHS.
+        needed = int(np.ceil(s.resolution * MIN_STATE_LENGTHS * h / extents[side] * (1.0 - 1e-12)))
         raise ConfigError("scene.resolution", s.resolution, (
-            f"too low: the {side} state spans {extents[side]:.4g} of scene.domain, less than {MIN_STATE_RADII:g} "
-            f"interaction radii ({kernel.support:g} h = {radius:.4g} with smoothing.eta = {sm.eta:g}); "
-            f"use scene.resolution >= {needed}"))
+            f"too low: the {side} state spans {extents[side]:.4g} of scene.domain, less than {MIN_STATE_LENGTHS:g} "
+            f"smoothing lengths (h = {h:.4g} with smoothing.eta = {sm.eta:g}; below that h smooths the state "
+            f"away and the error stops converging); use scene.resolution >= {needed}"))
 
 
 def build(config) -> Scene:

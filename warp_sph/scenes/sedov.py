@@ -9,17 +9,22 @@ Particles start on a cubic lattice of `resolution` per unit length.
 import numpy as np
 
 from ..initial_conditions import Domain, InitialConditions, Scene
-from ..schema import Table, option, positive
+from ..schema import Table, minimum, option, positive
 from ..smoothing import get_smoothing_kernel
 from ..smoothing.config import smoothing_lengths
 
 NAME = "sedov"
 DESCRIPTION = "Sedov-Taylor blast wave in a periodic 2D/3D box"
+MIN_RESOLUTION = 8
+"""Found by trying (t_end of the shipped configs): the radius of the density peak over the Sedov-Taylor
+radius is 1.36 (2D) and 1.26 (3D) at resolution 6, within 10 % from 8 (1.07, 1.09; 0.94 and 1.06 at 10);
+below 5 one interaction radius is longer than half the box."""
 
 
 class SceneConfig(Table):
     dimension: int = option(3, "2 (cylindrical blast) or 3 (spherical)", choices=(2, 3))
-    resolution: int = option(32, "particles per unit length", check=positive)
+    resolution: int = option(32, "particles per unit length", check=minimum(
+        MIN_RESOLUTION, "below it the blast wave does not form (the shock radius is 26-36 % off at 6)"))
     box_size: float = option(1.0, "side of the periodic box", unit="length", check=positive)
     density: float = option(1.0, "ambient density rho0", check=positive)
     pressure: float = option(1.0e-5, "ambient pressure", check=positive)
