@@ -87,6 +87,9 @@ class RunSummary:
     budget: dict = field(default_factory=dict)
     """The change of momentum_<axis> and total_energy put in by boundaries and external fields."""
     budget_description: str = ""
+    budget_uncertainty: dict = field(default_factory=dict)
+    """How far the budget may be off: the trapezoid's half difference of left and right sums over the
+    host checks (budget.ConservationBudget.uncertainty)."""
     scales: dict = field(default_factory=dict)
     """"momentum": sum m(|v| + c), "energy": E_kin + E_th (+ |E_pot| with self-gravity)."""
     violations: list = field(default_factory=list)
@@ -519,6 +522,7 @@ def _execute(sim: Simulation, config, t_end: float, *, run_dir, metadata: dict, 
         conservation=residual,
         budget=expected if budget.active else {},
         budget_description=budget.describe(),
+        budget_uncertainty=budget.uncertainty() if budget.active else {},
         scales=final_scales,
         violations=budgets.violations(residual, budget.point_mass, budget.uncertainty(), final_scales),
         energy_reference=ENERGY_REFERENCE + (" + |E_pot|" if self_gravity else ""),

@@ -12,8 +12,9 @@ exactly one of `entropies` (A = P / rho^gamma), `internal_energies` (u) or `pres
 `smoothing_lengths` (N,), `densities` (N,) and `frozen` (N,) (1 for particles that keep their state).
 `.vtp` (a snapshot of `warp-sph run`, or any PolyData pyvista reads): the points (the first d
 coordinates, d from the box keys) and point arrays of the same meanings under the names a snapshot
-uses: `velocity`, `mass`, `entropy` / `internal_energy` / `pressure`, `smoothing_length`, `density`,
-`frozen`; a snapshot written by a run therefore restarts as a new run (its entropies are used).
+uses: `velocity`, `mass`, `entropy` / `internal_energy` / `pressure` (the first of them present),
+`smoothing_length`, `density`, `frozen`; a snapshot written by a run therefore restarts as a new run
+(its entropies are used).
 
 Thermal state: entropies are used as they are; internal energies and pressures become entropies at
 t = 0 with the SPH density of the particles (InitialConditions.internal_energies / .pressures), or with
@@ -132,8 +133,9 @@ def _read_arrays(s, path: Path, dimension: int) -> dict[str, np.ndarray]:
     except Exception as err:  # VTK's readers raise many types
         raise _fail(s, f"not a readable .vtp ({err})") from None
     data = {"positions": np.asarray(mesh.points)[:, :dimension]}
-    names = {**REQUIRED_ARRAYS, **THERMAL, **OPTIONAL}
-    for npz_name, vtp_name in names.items():
+    # A snapshot holds all three thermal arrays: the entropy, then u, then P (the first one found).
+    thermal = next(({k: v} for k, v in THERMAL.items() if v in mesh.point_data), {})
+    for npz_name, vtp_name in {**REQUIRED_ARRAYS, **thermal, **OPTIONAL}.items():
         if vtp_name in mesh.point_data:
             values = np.asarray(mesh.point_data[vtp_name])
             data[npz_name] = values[:, :dimension] if values.ndim == 2 else values
