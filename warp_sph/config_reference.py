@@ -49,7 +49,7 @@ value check; a blank cell means any value of the type.
 consistent in whatever units its numbers are written in (lengths, masses and times of your choice;
 velocity = length/time, pressure = mass/(length^(d-2) time^2) in d dimensions, energy = mass
 length^2/time^2). The *unit* column names the dimension of each key. Gravity has one constant,
-`physics.gravity.G`, 1 by default (the usual N-body units G = M = R = 1 of the Evrard collapse and the
+`physics.gravity.G`: G = 1 by default (the N-body units G = M = R = 1 of the Evrard collapse and the
 polytrope); set it to G in your units, e.g. 6.674e-8 for cgs.
 """
 
