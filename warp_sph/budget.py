@@ -25,12 +25,17 @@ has an arbitrary zero), the larger of their values at t = 0 and now.
 
 Tolerances (RESIDUAL_TOLERANCE): mass never changes (particle masses are constant): any relative
 change above round-off is a bug. Momentum is conserved to round-off by the antisymmetric pairs: 1e-6
-of the scale is ~100 times the float32 round-off accumulated over 10^4 steps of the shipped configs.
-Energy is conserved only to the time integration's error, which shrinks as dt^2 and is small on
-resolved flows; the tolerance is 1e-3 of the energy scale per run, and per snapshot interval:
-measured on every shipped config at small resolution the residual stays below 2e-4 except where a
-discontinuity starts unresolved (the Sedov point explosion: 6e-3 of E in the first interval at
-time.cfl = 0.25, 5e-5 at 0.1), which is what the warning is for.
+of the scale is ~100 times the float32 round-off of the shipped configs (measured: 1e-8 in float32,
+1e-14 in float64); where a boundary push varies between host checks (walls ringing with sound waves)
+the budget's own uncertainty, half the difference of its left and right Riemann sums, is added.
+Energy is conserved only to the time integration's error (dt^2 on smooth flows): the tolerance is
+1e-3 of the energy scale, over the run and between two snapshots. Measured on the shipped configs at
+small resolution (residual of the total energy over the run): Sod 2e-6, Toro 1-5 at most 2e-4 (test
+2, moving buffers; 3e-5 in test 5 once the buffers' work of 326 is accounted for), Gresho 2e-7,
+Kelvin-Helmholtz 4e-7, Noh 6e-5, Sedov 3D 2e-4, the atmosphere and Rayleigh-Taylor 5e-8, the
+polytrope 1.5e-6, the Evrard collapse 5e-4 to t = 1 (0.7 % through its bounce to t = 3 at N = 4185,
+which the warning then reports); the Sedov 2D point explosion gains 6e-3 in its first interval at
+time.cfl = 0.25 and 4e-5 at 0.1: its unresolved start is what the warning is for.
 """
 
 

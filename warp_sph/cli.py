@@ -228,16 +228,23 @@ the layout and the estimates come from the parameters and a small version of the
 def _check(config) -> int:
     import tomli_w
 
-    from . import resources
-    from .devices import resolve
-    from .physics.spec import plan_run
-    from .progress import format_duration
+    from .devices import CompileNotice, resolve
     from .runner import _config_header
-    from .scenes import build_scene
-    from .schema import ConfigError
 
     print(_config_header(config) + tomli_w.dumps(config.to_dict()))
     device = resolve(config)
+    # stdout is the resolved config (TOML with comments): the compile notice goes to stderr.
+    with CompileNotice(sys.stderr):
+        return _check_on(config, device)
+
+
+def _check_on(config, device) -> int:
+    from . import resources
+    from .physics.spec import plan_run
+    from .progress import format_duration
+    from .scenes import build_scene
+    from .schema import ConfigError
+
     particles, exact = resources.particle_count(config)
     memory_error = None
     try:
@@ -275,7 +282,7 @@ def _check(config) -> int:
         per_step = particles / timing.rate
         steps = config.time.t_end / timing.dt * (particles / timing.particles) ** (1.0 / layout.dimension) \
             if timing.dt > 0 else float("nan")
-        print(f"# time per step  ~{format_duration(per_step) if per_step >= 0.1 else f'{per_step * 1e3:.3g} ms'} on "
+        print(f"# time per step  ~{format_duration(per_step)} on "
               f"{device} (from a timed sample: {timing.steps} steps of {timing.particles} particles, "
               f"{timing.rate:.3g} particle-steps/s; " + ("on a GPU small samples are launch-bound, so this is an "
                                                           "upper bound; " if device.is_cuda else "")

@@ -92,7 +92,11 @@ class RunProgress:
 
 
 def format_duration(seconds: float) -> str:
-    """1.2 s, 3 min 05 s, 2 h 10 min."""
+    """12 ms, 1.2 s, 3 min 05 s, 2 h 10 min, 3.5 days."""
+    if seconds <= 0.0:
+        return "0 s"
+    if seconds < 0.1:
+        return f"{seconds * 1e3:.2g} ms"
     if seconds < 60:
         return f"{seconds:.1f} s"
     if seconds < 3600:

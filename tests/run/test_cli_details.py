@@ -193,4 +193,4 @@ def test_snapshot_lines_carry_wall_clock_and_eta(tmp_path):
     assert len(lines) == 5
     for line in lines[1:]:
         assert " wall " in line and " ETA " in line
-    assert lines[-1].endswith("ETA 0.0 s")
+    assert lines[-1].endswith("ETA 0 s")
