@@ -12,7 +12,6 @@ import numpy as np
 import pytest
 
 from warp_sph.budget import RESIDUAL_TOLERANCE
-from warp_sph.cli import main
 from warp_sph.config import load_config
 from warp_sph.progress import format_summary
 from warp_sph.runner import run_config, write_run

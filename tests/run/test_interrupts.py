@@ -6,7 +6,6 @@ are subprocesses that get the signal from the test."""
 from __future__ import annotations
 
 import json
-import os
 import shlex
 import signal
 import subprocess
