@@ -54,13 +54,13 @@ def test_version(capsys):
 def test_output_times_are_the_ones_written(tmp_path):
     """3 x 0.1 is written 0.3 in the .pvd, totals.csv and the log (it was 0.30000000000000004)."""
     run = tmp_path / "run"
-    rc, out, err = run_cli("run", SOD, "--out", str(run), *SMALL, "--set", "time.t_end=0.3",
-                           "--set", "output.interval=0.1", "--set", "scene.domain=[0.0, 1.0]")
+    rc, out, err = run_cli("run", SOD, "--out", str(run), *SMALL, "--set", "time.t_end=0.4",
+                           "--set", "output.interval=0.1")
     assert rc == 0, err
     pvd = [ds.get("timestep") for ds in ET.parse(run / "sim.pvd").getroot().iter("DataSet")]
-    assert pvd == ["0.0", "0.1", "0.2", "0.3"]
+    assert pvd == ["0.0", "0.1", "0.2", "0.3", "0.4"]
     with open(run / "totals.csv", newline="") as f:
-        assert [row["time"] for row in csv.DictReader(f)] == ["0.0", "0.1", "0.2", "0.3"]
+        assert [row["time"] for row in csv.DictReader(f)] == ["0.0", "0.1", "0.2", "0.3", "0.4"]
     assert "t = 0.3  step" in out and "0.30000000000000004" not in out + (run / "sim.pvd").read_text()
 
 
