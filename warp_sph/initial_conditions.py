@@ -53,6 +53,16 @@ class Domain:
         return d
 
 
+class InitialConditionsError(ValueError):
+    """A particle array is invalid: `array` names it, `index` the first bad particle, `value` its value."""
+
+    def __init__(self, message: str, array: str, index: int | None = None, value=None):
+        super().__init__(message)
+        self.array = array
+        self.index = index
+        self.value = value
+
+
 @dataclass
 class InitialConditions:
     """Particle data at t = 0. Shapes: positions and velocities (N, d); the rest (N,)."""
@@ -71,6 +81,8 @@ class InitialConditions:
     t = 0 by A_i = (gamma - 1) u_i / rho_i^(gamma - 1) with the SPH density of the initial positions
     (the GADGET-2 convention for initial conditions given in u), so that E_th(0) = sum m_i u_i exactly;
     `entropies` then only needs to be a valid placeholder."""
+    pressures: np.ndarray | None = None
+    """Optional pressures P_i (N,), the same way: A_i = P_i / rho_i^gamma with the SPH density at t = 0."""
 
     def __post_init__(self):
         d = self.domain.dimension
@@ -88,6 +100,15 @@ class InitialConditions:
             if len(bad):
                 raise ValueError(f"internal_energies[{bad[0]}] = {self.internal_energies[bad[0]]}: must be finite "
                                  f"and >= 0 ({len(bad)} particles fail)")
+        if self.pressures is not None:
+            if self.internal_energies is not None:
+                raise ValueError("give internal_energies or pressures, not both")
+            self.pressures = _as_1d(self.pressures, n, "pressures")
+            bad = np.flatnonzero(~(np.isfinite(self.pressures) & (self.pressures >= 0)))
+            if len(bad):
+                raise InitialConditionsError(f"pressures[{bad[0]}] = {self.pressures[bad[0]]}: must be finite and >= 0 "
+                                             f"({len(bad)} particles fail)", "pressures", int(bad[0]),
+                                             self.pressures[bad[0]])
         if self.frozen is not None:
             self.frozen = np.asarray(self.frozen, dtype=bool).reshape(-1)
             if len(self.frozen) != n:
@@ -98,7 +119,8 @@ class InitialConditions:
             values = getattr(self, name)
             bad = np.flatnonzero(~np.isfinite(values).reshape(n, -1).all(axis=1))
             if len(bad):
-                raise ValueError(f"{name}[{bad[0]}] = {values[bad[0]]}: must be finite")
+                raise InitialConditionsError(f"{name}[{bad[0]}] = {values[bad[0]]}: must be finite", name,
+                                             int(bad[0]), values[bad[0]])
         for name, allowed, ok in (
             ("masses", "> 0", self.masses > 0),
             ("entropies", ">= 0", self.entropies >= 0),
@@ -106,9 +128,9 @@ class InitialConditions:
         ):
             bad = np.flatnonzero(~ok)
             if len(bad):
-                raise ValueError(
-                    f"{name}[{bad[0]}] = {getattr(self, name)[bad[0]]}: must be {allowed} ({len(bad)} particles fail)"
-                )
+                raise InitialConditionsError(
+                    f"{name}[{bad[0]}] = {getattr(self, name)[bad[0]]}: must be {allowed} ({len(bad)} particles fail)",
+                    name, int(bad[0]), getattr(self, name)[bad[0]])
 
     @property
     def particle_count(self) -> int:

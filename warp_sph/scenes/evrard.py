@@ -17,17 +17,19 @@ from ..analysis.self_gravity import evrard_density, evrard_radius
 from ..initial_conditions import Domain, InitialConditions, Scene
 from ..schema import ConfigError, Table, at_least, option, positive
 from ..smoothing.config import smoothing_lengths
-from ._sphere import stretched_sphere
+from ._sphere import lattice_ball_count, stretched_sphere
 
 NAME = "evrard"
 DESCRIPTION = "Evrard (1988) collapse of a cold rho ~ 1/r gas sphere under self-gravity, 3D, open"
+MIN_RESOLUTION = 4
+"""The lattice ball needs 8 points (32 at 4); tried 4, 5, 6, 8, 10: all run to t_end."""
 BOX_RADII = 4.0
 """Half side of the neighbour-grid box in units of R (particles beyond it alias onto its cells: allowed)."""
 
 
 class SceneConfig(Table):
     resolution: int = option(20, "lattice points across the diameter of the uniform sphere that is stretched; "
-                             "N ~ (pi/6) resolution^3 (20: 4185 particles)", check=at_least(4))
+                             "N ~ (pi/6) resolution^3 (20: 4185 particles)", check=at_least(MIN_RESOLUTION))
     mass: float = option(1.0, "total mass M", unit="mass", check=positive)
     radius: float = option(1.0, "radius R", unit="length", check=positive)
     internal_energy: float = option(0.05, "specific internal energy u, in units of G M / R", check=positive)
@@ -40,6 +42,11 @@ def require_self_gravity(config, scene: str) -> float:
         raise ConfigError("physics.gravity.self_gravity", False if gravity is None else gravity.self_gravity,
                           f"scene type {scene!r} needs [physics.gravity] with self_gravity = true")
     return gravity.G
+
+
+def particle_count(config) -> int:
+    """Exact: the points of the lattice ball that is stretched (_sphere.lattice_ball_count)."""
+    return lattice_ball_count(config.scene.resolution)
 
 
 def build(config) -> Scene:

@@ -17,20 +17,27 @@ from ..analysis.self_gravity import LaneEmden1
 from ..initial_conditions import Domain, InitialConditions, Scene
 from ..schema import ConfigError, Table, at_least, option, positive
 from ..smoothing.config import smoothing_lengths
-from ._sphere import stretched_sphere
+from ._sphere import lattice_ball_count, stretched_sphere
 from .evrard import require_self_gravity
 
 NAME = "polytrope"
 DESCRIPTION = "Lane-Emden n = 1 polytrope (P = K rho^2) in hydrostatic equilibrium under self-gravity, 3D"
+MIN_RESOLUTION = 4
+"""The lattice ball needs 8 points (32 at 4); tried 4, 5, 6, 8, 10: all run to t_end."""
 BOX_RADII = 3.0
 """Half side of the neighbour-grid box in units of R."""
 
 
 class SceneConfig(Table):
     resolution: int = option(16, "lattice points across the diameter of the uniform sphere that is stretched; "
-                             "N ~ (pi/6) resolution^3 (16: 2144 particles)", check=at_least(4))
+                             "N ~ (pi/6) resolution^3 (16: 2144 particles)", check=at_least(MIN_RESOLUTION))
     mass: float = option(1.0, "total mass M", unit="mass", check=positive)
     radius: float = option(1.0, "radius R = pi alpha", unit="length", check=positive)
+
+
+def particle_count(config) -> int:
+    """Exact: the points of the lattice ball that is stretched (_sphere.lattice_ball_count)."""
+    return lattice_ball_count(config.scene.resolution)
 
 
 def build(config) -> Scene:

@@ -48,18 +48,23 @@ import math
 import numpy as np
 
 from ..initial_conditions import InitialConditions, Scene
-from ..schema import ConfigError, Table, at_least, option, positive
+from ..schema import ConfigError, Table, at_least, minimum, option, positive
 from ..smoothing import get_smoothing_kernel
 from ..smoothing.config import smoothing_lengths
 from . import _stratified as strat
 
 NAME = "rayleigh_taylor"
 DESCRIPTION = "2D Rayleigh-Taylor instability (Abel 2011; Hopkins 2015): heavy over light gas, walls top and bottom"
+MIN_RESOLUTION = 14
+"""Found by trying the shipped config: up to 13 the adaptive h of the light gas exceeds the periodic
+limit width / (2 x support) (scene.width error); from 14 it builds. The mode grows only from ~48
+(0 at 32, 0.59 at 48: see above)."""
 
 
 class SceneConfig(Table):
     resolution: int = option(64, "particles per unit length in the light (lower) gas", unit="1/length",
-                             check=at_least(8))
+                             check=minimum(MIN_RESOLUTION, "below it (at scene.width = 0.5) h exceeds the periodic "
+                                           "limit of the box; the instability itself grows from ~48"))
     width: float = option(0.5, "period in x", unit="length", check=positive)
     height: float = option(1.0, "height of the gas column", unit="length", check=positive)
     interface: float = option(0.5, "height y_i of the interface", unit="length",
@@ -128,8 +133,8 @@ def seed_velocity(s: SceneConfig, positions: np.ndarray) -> np.ndarray:
     return np.stack([np.zeros_like(vy), vy], axis=1)
 
 
-def build(config) -> Scene:
-
+def _setup(config):
+    """Field, profile, particle mass and wall thicknesses (no particles yet)."""
     s = config.scene
     if not s.interface < s.height:
         raise ConfigError("scene.interface", s.interface, f"must lie inside the column (0, scene.height = {s.height})")
@@ -142,6 +147,28 @@ def build(config) -> Scene:
     rho_min = min(s.density_bottom, s.density_top)
     walls = [s.wall_radii * kernel.support * strat.smoothing_length_at(config, mass, rho, rho_min, 2)
              for rho in (s.density_bottom, s.density_top)]
+    return g0, density, pressure, cumulative, spacing, mass, kernel, walls
+
+
+COUNT_IS_ESTIMATE = True
+SETUP_EVALUATES = True  # the hydrostatic pressure comes from an SPH density evaluation
+
+
+def particle_count(config) -> int:
+    """An estimate (the rows are not marched): the mass of gas and walls over the particle mass (the
+    uniform lattice: its one packing's area)."""
+    s = config.scene
+    _, _, _, cumulative, _, mass, _, walls = _setup(config)
+    if s.lattice == "uniform":
+        def cumulative(y):
+            return s.density_bottom * np.asarray(y, dtype=float)
+    return strat.estimate_count(cumulative, s.height, s.width, mass, *walls)
+
+
+def build(config) -> Scene:
+
+    s = config.scene
+    g0, density, pressure, cumulative, spacing, mass, kernel, walls = _setup(config)
     if s.lattice == "uniform":
         # One packing everywhere; the masses carry the profile (as in kelvin_helmholtz).
         columns = max(1, int(round(s.width / spacing)))

@@ -21,6 +21,12 @@ from ..smoothing.config import smoothing_lengths
 NAME = "riemann_1d"
 DESCRIPTION = "1D Riemann problem (Sod and Toro's tests): left/right states, frozen buffers at the ends"
 BUFFER_RADII = 4.0
+MIN_STATE_LENGTHS = 2.5
+"""The least extent of each state inside scene.domain, in smoothing lengths h. Found by trying Sod
+(uniform h = 1.2 x the right state's spacing, L1 density error at t = 0.2): 0.11, 0.10, 0.097 at
+resolution 20, 30, 40 (the error does not fall: h spans the right state), then first order from 50:
+0.084, 0.069 at 60, 0.054 at 80, 0.048 at 100, 0.027 at 200, 0.014 at 400. At resolution 48 the right
+state spans 2.5 h."""
 
 
 class FluidState(Table):
@@ -38,8 +44,9 @@ class SceneConfig(Table):
                                          check=increasing)
 
 
-def build(config) -> Scene:
-
+def _layout(config):
+    """The particle counts and extents of the tube, from the table alone (no arrays): shared by
+    `build` and `particle_count`."""
     s = config.scene
     x_min, x_max = s.domain
     if not x_min < s.x0 < x_max:
@@ -60,6 +67,55 @@ def build(config) -> Scene:
     live_lower, live_upper = x_min - min(reach_left, 2 * length), x_max + min(reach_right, 2 * length)
     count_left = int(np.floor((s.x0 - live_lower + buffer) / spacing_left))
     count_right = int(np.floor((live_upper - s.x0 + buffer) / spacing_right))
+    return {"mass": mass, "spacing_left": spacing_left, "spacing_right": spacing_right, "kernel": kernel,
+            "live_lower": live_lower, "live_upper": live_upper, "count_left": count_left,
+            "count_right": count_right}
+
+
+def particle_count(config) -> int:
+    """Exact: the left and right lattices of `build`, counted from the table."""
+    layout = _layout(config)
+    return layout["count_left"] + layout["count_right"]
+
+
+def check_resolution(config) -> None:
+    """Each state must span MIN_STATE_LENGTHS smoothing lengths of scene.domain (ConfigError naming
+    scene.resolution, or smoothing.h when it is given)."""
+    s = config.scene
+    x_min, x_max = s.domain
+    sm = config.smoothing
+    spacings = {"left": 1.0 / s.resolution, "right": s.left.density / (s.resolution * s.right.density)}
+    extents = {"left": s.x0 - x_min, "right": x_max - s.x0}
+    for side in ("left", "right"):
+        # uniform h comes from the largest spacing; per-particle and adaptive h from the side's own.
+        h = sm.h if sm.h is not None else sm.eta * (max(spacings.values()) if sm.h_mode == "uniform"
+                                                    else spacings[side])
+        if MIN_STATE_LENGTHS * h <= extents[side] * (1.0 + 1e-12):
+            continue
+        if sm.h is not None:
+            raise ConfigError("smoothing.h", sm.h, (
+                f"too large for scene.domain: the {side} state spans {extents[side]:.4g} of it, less than "
+                f"{MIN_STATE_LENGTHS:g} smoothing lengths; use smoothing.h <= "
+                f"{extents[side] / MIN_STATE_LENGTHS:.4g}"))
+        # h ~ 1 / resolution: the resolution that brings h down to the state's extent / MIN_STATE_LENGTHS.
+        needed = int(np.ceil(s.resolution * MIN_STATE_LENGTHS * h / extents[side] * (1.0 - 1e-12)))
+        raise ConfigError("scene.resolution", s.resolution, (
+            f"too low: the {side} state spans {extents[side]:.4g} of scene.domain, less than {MIN_STATE_LENGTHS:g} "
+            f"smoothing lengths (h = {h:.4g} with smoothing.eta = {sm.eta:g}; below that h smooths the state "
+            f"away and the error stops converging); use scene.resolution >= {needed}"))
+
+
+def build(config) -> Scene:
+
+    s = config.scene
+    check_resolution(config)
+    x_min, x_max = s.domain
+    gamma = config.eos.gamma
+    layout = _layout(config)
+    mass, spacing_left, spacing_right = layout["mass"], layout["spacing_left"], layout["spacing_right"]
+    kernel = layout["kernel"]
+    live_lower, live_upper = layout["live_lower"], layout["live_upper"]
+    count_left, count_right = layout["count_left"], layout["count_right"]
     x_left = s.x0 - (np.arange(count_left)[::-1] + 0.5) * spacing_left
     x_right = s.x0 + (np.arange(count_right) + 0.5) * spacing_right
     x = np.concatenate([x_left, x_right])
