@@ -63,6 +63,8 @@ class RunConfig(Table):
 def resolve_device(device: str | None, comm=None):
     """"auto"/None -> the first CUDA device if there is one, else the CPU. With a communicator of
     several processes "auto" and "cuda" take cuda:<node-local rank mod GPUs> (parallel.select_device)."""
+    if not (device is None or isinstance(device, str)):
+        return device  # already a Warp device
     if comm is not None and comm.size > 1 and device in (None, "auto", "cuda"):
         if device == "cuda" and not wp.is_cuda_available():
             raise ValueError("device = 'cuda' is not available: no CUDA device is visible to this process")

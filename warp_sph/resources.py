@@ -381,6 +381,10 @@ def _usable(free: int) -> int:
     return int(free - HEADROOM_FRACTION * max(free, 0) - HEADROOM_BYTES)
 
 
+SUGGESTION_MARGIN = 0.9
+"""The resolution an out-of-memory message suggests uses this share of the memory left."""
+
+
 def check_memory(config, device, write_output: bool = True, particles: int | None = None) -> MemoryEstimate | None:
     """Raise ConfigError if the run cannot fit in the free memory of `device` (a Warp device); returns the
     detailed estimate when one was made (None when the count alone shows that it fits)."""
@@ -398,7 +402,9 @@ def check_memory(config, device, write_output: bool = True, particles: int | Non
         where = "on the host" if memory == "host" else f"on {device}"
         budget = _usable(available) - estimate.fixed_on(memory)
         share = estimate.per_particle(memory)
-        largest = largest_resolution(config, budget / share) if share > 0 and budget > 0 else None
+        # 10 % below the edge: what a process has in use before it allocates (imports, threads, the
+        # address space a limit counts) differs between a `check` and a `run` of the same config.
+        largest = largest_resolution(config, SUGGESTION_MARGIN * budget / share) if share > 0 and budget > 0 else None
         if has_resolution(config):
             key, value = "scene.resolution", config.scene.resolution
             hint = (f"the largest scene.resolution that fits is {largest}" if largest else

@@ -209,7 +209,8 @@ def _run_config(config, output_directory, write_output, overwrite, max_steps, lo
         _on_rank_zero(comm, lambda: _check_writable(path))
 
     with CompileNotice(log if progress != "off" else None):
-        sim, scene = _build(config, device, keep_last_good=write_output, comm=comm)
+        # On several processes each one takes its own device (cuda:<node-local rank>, engine.resolve_device).
+        sim, scene = _build(config, device if comm.size == 1 else None, keep_last_good=write_output, comm=comm)
         if checkpoint is not None:
             try:
                 sim.load_state_dict(checkpoint.state)

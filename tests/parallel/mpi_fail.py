@@ -24,14 +24,14 @@ argv = sys.argv[sys.argv.index("--") + 1 :]
 check_finite = Simulation.check_finite
 
 
-def failing_check_finite(self):
+def failing_check_finite(self, remember: bool = True):
     if self.step_count >= step and self.comm.rank == self.comm.size - 1 and self.state.owned_count:
         if mode == "raise":
             raise RuntimeError(f"rank {self.comm.rank} fails on purpose at step {self.step_count}")
         velocity = self.state.velocity.numpy()
         velocity[0] = np.nan
         self.state.velocity.assign(wp.array(velocity, dtype=self.state.velocity.dtype, device="cpu"))
-    return check_finite(self)
+    return check_finite(self, remember)
 
 
 Simulation.check_finite = failing_check_finite

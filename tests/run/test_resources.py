@@ -8,6 +8,7 @@ import contextlib
 import importlib
 import io
 import os
+import math
 import re
 import resource
 import subprocess
@@ -146,9 +147,11 @@ def test_memory_limit_variable_and_the_largest_resolution(monkeypatch):
     fits = resources.with_resolution(config, largest)
     estimate = resources.check_memory(fits, device)
     assert estimate is not None and estimate.on("host") <= 400 * 2**20
-    # One more and it does not: the answer is the largest.
+    # It is the largest within the suggestion's margin: with the margin given back (KH: N ~ resolution^2,
+    # plus 5 %) the run no longer fits.
+    too_big = math.ceil(largest * (1.0 / resources.SUGGESTION_MARGIN) ** 0.5 * 1.05)
     with pytest.raises(resources.ConfigError):
-        resources.check_memory(resources.with_resolution(config, largest + 1), device)
+        resources.check_memory(resources.with_resolution(config, too_big), device)
 
 
 def test_check_prints_count_memory_time_per_step_and_disk():

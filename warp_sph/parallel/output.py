@@ -101,8 +101,8 @@ class SharedRunDirectory:
     def pvd(self) -> _SharedPvd:
         return self._pvd
 
-    def write_config(self, config):
-        return None if self._local is None else self._local.write_config(config)
+    def write_config(self, config, **options):
+        return None if self._local is None else self._local.write_config(config, **options)
 
     def write_metadata(self, info):
         return None if self._local is None else self._local.write_metadata(info)
