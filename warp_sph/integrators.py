@@ -285,6 +285,12 @@ class Integrator:
         if self.sort_interval > 0:
             self.solver.sort_particles(self.state, self._sort_scratch)
         self.solver.evaluate(self.state)
+        viscosity = self.solver.spec.viscosity
+        if viscosity is not None and viscosity.cullen_dehnen:
+            # Its trigger reads the acceleration of the previous force sweep: a second evaluation
+            # gives the switch a real d(div v)/dt at t = 0 (alpha starts at alpha_min). A resumed run
+            # overwrites all of this with the checkpoint.
+            self.solver.evaluate(self.state)
         self.derived_fields_current = True
 
     def _choose_time_step(self):

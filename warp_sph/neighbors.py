@@ -26,6 +26,53 @@ MAX_GRID_CELLS = 1 << 26
 """Upper bound on hashed cells (two int32 per cell): 512 MiB of cell tables at most."""
 
 
+MAX_CELLS_PER_RADIUS = 4096
+"""Finest cells relative to the largest interaction radius (cells_for_h_range may choose up to this)."""
+
+CELL_VISIT_COST = 4.0
+"""Cost of visiting one grid cell in a query, in candidate-distance tests (cells_for_h_range)."""
+
+H_SPREAD_FOR_FINE_CELLS = 4.0
+"""cells_for_h_range keeps the configured cells unless h spans more than this factor (10th
+percentile to maximum): below it the cost model's gain is small and the results stay those of the
+configured grid."""
+
+
+def cells_for_h_range(h_bins: np.ndarray, counts: np.ndarray, h_cap: float, dimension: int, eta: float,
+                      support: float, configured: float, lengths, periodic) -> float:
+    """Cells per interaction radius (radius = support x h_cap) that minimise the expected query cost
+    of particles with the h histogram (h_bins, counts).
+
+    A particle of h (query radius r = support h) in cells of width W visits (2 r / W + 1)^d cells
+    and tests the (eta / h)^d (2 r + W)^d particles in them: wide cells waste tests on particles
+    with a small h, narrow ones waste cell visits on those with a large one. Returns `configured`
+    when h spans less than H_SPREAD_FOR_FINE_CELLS, or when the optimum is not finer than it.
+    """
+    counts = np.asarray(counts, dtype=np.float64)
+    total = counts.sum()
+    if total <= 0:
+        return configured
+    cumulative = np.cumsum(counts) / total
+    h_low = float(h_bins[np.searchsorted(cumulative, 0.1)])
+    if h_cap / h_low < H_SPREAD_FOR_FINE_CELLS * 1.3:  # the grid's headroom is not spread
+        return configured
+    q = np.asarray(h_bins, dtype=np.float64) / h_cap
+    best_k, best_cost = configured, math.inf
+    k = float(configured)
+    while k <= MAX_CELLS_PER_RADIUS:
+        width = support * h_cap / k
+        cells = math.prod(max(1.0, lengths[a] / width) for a in range(dimension))
+        if cells > MAX_GRID_CELLS:
+            break
+        visits = (2.0 * k * q + 1.0) ** dimension
+        tests = (eta * support * (2.0 + 1.0 / (k * q))) ** dimension
+        cost = float(np.sum(counts * (CELL_VISIT_COST * visits + tests))) + cells / 8.0
+        if cost < best_cost:
+            best_k, best_cost = k, cost
+        k *= 2.0
+    return best_k
+
+
 class GridTooLargeError(ValueError):
     """The interaction radius is so small against a periodic box that the cells would not fit."""
 
@@ -37,8 +84,8 @@ class NeighborGrid:
                  cells_per_radius: int = 1):
         if not radius > 0.0 or not math.isfinite(radius):
             raise ValueError(f"neighbour search radius = {radius}: must be finite and > 0")
-        if cells_per_radius not in (1, 2, 3):
-            raise ValueError(f"cells_per_radius = {cells_per_radius}: must be 1, 2 or 3")
+        if not 1 <= cells_per_radius <= MAX_CELLS_PER_RADIUS:
+            raise ValueError(f"cells_per_radius = {cells_per_radius}: must be in [1, {MAX_CELLS_PER_RADIUS}]")
         self.domain = domain
         self.radius = float(radius)
         self.cells_per_radius = cells_per_radius

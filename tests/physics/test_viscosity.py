@@ -72,3 +72,95 @@ def test_switch_arrays_only_when_enabled(switch):
         assert sim.state.velocity_divergence is None and sim.state.velocity_curl is None
     else:
         assert sim.state.velocity_divergence is not None
+
+
+def cullen_dehnen_local_alpha(grad_v, grad_a, c=1.0, h=0.01, alpha_max=2.0):
+    """alpha_loc of the Cullen-Dehnen switch's wp.func for given 2D gradients of v and a."""
+    import warp as wp
+
+    from warp_sph.physics.viscosity import _parameters_type, cullen_dehnen_functions
+
+    functions = cullen_dehnen_functions(2, "float64")
+    params_type = _parameters_type("float64")
+
+    @wp.kernel(module="unique", enable_backward=False)
+    def evaluate(p: params_type, gv: wp.mat22d, ga: wp.mat22d, c: wp.float64, h: wp.float64,
+                 out: wp.array(dtype=wp.float64)):
+        out[0] = functions.local_alpha(p, gv, ga, c, h)
+
+    params = params_type()
+    params.alpha = alpha_max
+    params.decay = 0.1
+    out = wp.zeros(1, dtype=wp.float64, device="cpu")
+    wp.launch(evaluate, dim=1, inputs=[params, wp.mat22d(*np.ravel(grad_v)), wp.mat22d(*np.ravel(grad_a)), c, h, out],
+              device="cpu")
+    return float(out.numpy()[0])
+
+
+def test_cullen_dehnen_trigger_is_the_compression_rate_and_the_limiter_cuts_shear():
+    h = 0.01
+    rate = 100.0 / h**2  # h^2 |d(div v)/dt| = 100 c^2: strongly triggered
+    compression = cullen_dehnen_local_alpha([[-1.0, 0.0], [0.0, -1.0]], [[-rate / 2, 0], [0, -rate / 2]], h=h)
+    assert compression > 1.9  # -> alpha_max h^2 A / (h^2 A + c^2)
+    expansion = cullen_dehnen_local_alpha([[1.0, 0.0], [0.0, 1.0]], [[rate / 2, 0], [0, rate / 2]], h=h)
+    assert expansion == 0.0
+    # The same compression rate inside a shear 100x stronger than the divergence: xi ~ 1e-4.
+    sheared = cullen_dehnen_local_alpha([[-1.0, 100.0], [0.0, -1.0]], [[-rate / 2, 0], [0, -rate / 2]], h=h)
+    assert sheared < 0.05 * compression, (sheared, compression)
+
+
+@pytest.mark.parametrize("precision", ["float64"])
+def test_cullen_dehnen_gradient_is_exact_for_a_linear_flow_on_a_disordered_set(precision):
+    # v = G x on a jittered lattice: the matrix-corrected estimate recovers div v and |curl v| exactly
+    # in the interior, where the standard SPH estimate is off by the disorder.
+    rng = np.random.default_rng(3)
+    n = 20
+    dx = 1.0 / n
+    axis = (np.arange(n) + 0.5) * dx
+    x = np.stack(np.meshgrid(axis, axis, indexing="ij"), axis=-1).reshape(-1, 2)
+    x += rng.uniform(-0.2, 0.2, x.shape) * dx
+    gradient = np.array([[0.3, -0.7], [0.2, -0.5]])
+    v = x @ gradient.T
+    div_exact = np.trace(gradient)
+    curl_exact = abs(gradient[1, 0] - gradient[0, 1])
+    interior = np.all((x > 0.25) & (x < 0.75), axis=1)
+
+    def estimates(switch):
+        sim = Simulation.from_arrays(
+            x, v, np.full(len(x), dx * dx), np.ones(len(x)), 1.3 * dx, box_lower=[-0.5, -0.5], box_upper=[1.5, 1.5],
+            periodic=[False, False], gamma=5 / 3, viscosity=ViscosityConfig(alpha=1.0, switch=switch),
+            precision=precision, device="cpu")
+        ids = np.argsort(sim.get("particle_id"))
+        return sim.get("velocity_divergence")[ids][interior], sim.get("velocity_curl")[ids][interior]
+
+    div, curl = estimates("cullen_dehnen")
+    np.testing.assert_allclose(div, div_exact, atol=1e-9)
+    np.testing.assert_allclose(curl, curl_exact, atol=1e-9)
+    div_standard, _ = estimates("balsara")
+    assert np.max(np.abs(div_standard - div_exact)) > 1e-3  # what the correction is for
+
+
+def test_cullen_dehnen_alpha_decays_in_shear_and_rises_ahead_of_the_sod_shock():
+    sim = shear_flow("cullen_dehnen")
+    sim.advance_to(0.5)
+    assert sim.get("alpha").max() < 0.3  # from 1 at t = 0: exp(-0.5 / tau), tau = h / (0.1 c) ~ 0.39
+    # alpha starts at alpha_min = 0: what it holds at t = 0.2 the trigger put there.
+    sim = Simulation.from_config(CONFIGS / "sod.toml", overrides=[
+        "scene.resolution=200", "smoothing.h_mode=adaptive", "physics.viscosity.switch=cullen_dehnen",
+        "physics.viscosity.alpha_min=0", "run.device=cpu"])
+    sim.advance_to(0.2)
+    x = sim.get("position")[:, 0]
+    alpha = sim.get("alpha")
+    shock = 0.5 + 1.7522 * 0.2
+    assert alpha[np.abs(x - shock) < 0.05].max() > 0.25
+    assert alpha[(x > 0.05) & (x < 0.15)].max() < 0.005  # undisturbed left state
+    assert alpha[(x > 0.3) & (x < 0.45)].max() < 0.02  # the rarefaction: expansion does not trigger
+    # Ahead of the shock (gas not yet compressed) alpha is already up: the trigger leads the shock.
+    ahead = (x > shock + 0.01) & (x < shock + 0.06)
+    assert ahead.any() and alpha[ahead].max() > 0.1, alpha[ahead]
+
+
+def test_cullen_dehnen_previous_acceleration_only_with_that_switch():
+    assert shear_flow("morris_monaghan", n=8).state.previous_acceleration is None
+    sim = shear_flow("cullen_dehnen", n=8)
+    assert sim.state.previous_acceleration is not None and sim.state.alpha is not None

@@ -13,6 +13,8 @@ batches when particles approach the cap (see solver.py).
 
 Viscosity switches need the velocity gradients, estimated in the same pass (Monaghan 1992):
     (div v)_i = -1/rho_i sum_j m_j v_ij . grad_i W_ij,   (curl v)_i = -1/rho_i sum_j m_j v_ij x grad_i W_ij
+The Cullen-Dehnen switch instead sums the matrices of its linearly exact gradients of v and of the
+previous acceleration (viscosity.py) and sets alpha_i and d alpha_i/dt here, from the converged h.
 Threads run in hash-grid cell order so that neighbouring threads read neighbouring memory. On
 several processes the grid also holds ghosts (slots >= params.core.owned_count, see state.py):
 they are neighbours j only, and their threads return at once.
@@ -31,6 +33,7 @@ from ..space import space_functions
 from .conductivity import conductivity_functions
 from .eos import eos_functions
 from .smoothing_length import AT_CAP, UNCONVERGED, eta_power_function
+from .viscosity import cullen_dehnen_functions
 from .spec import PhysicsSpec, physics_parameters_type
 
 
@@ -49,7 +52,11 @@ def density_kernel(spec: PhysicsSpec):
     one = scalar(1.0)
     dim = scalar(spec.dimension)
     adaptive = spec.adaptive_h
-    gradients = spec.velocity_gradients
+    cullen_dehnen = spec.viscosity is not None and spec.viscosity.cullen_dehnen
+    # The standard SPH estimates of div v and |curl v|; Cullen-Dehnen has its own, better ones.
+    gradients = spec.velocity_gradients and not cullen_dehnen
+    cd = cullen_dehnen_functions(spec.dimension, spec.precision) if cullen_dehnen else None
+    matrix = cd.matrix if cullen_dehnen else wp.types.matrix(shape=(1, 1), dtype=scalar)  # unused placeholder
     conductivity = spec.conductivity
     grad3 = wp.types.vector(3, scalar)
     dimension = spec.dimension
@@ -85,6 +92,10 @@ def density_kernel(spec: PhysicsSpec):
         velocity_divergence: wp.array(dtype=scalar),
         velocity_curl: wp.array(dtype=scalar),
         specific_energy: wp.array(dtype=scalar),
+        previous_acceleration: wp.array(dtype=vec),
+        alpha: wp.array(dtype=scalar),
+        alpha_rate: wp.array(dtype=scalar),
+        neighbour_h: wp.array(dtype=scalar),
         h_status: wp.array(dtype=wp.int32),
     ):
         i = wp.hash_grid_point_id(grid, wp.tid())
@@ -92,10 +103,16 @@ def density_kernel(spec: PhysicsSpec):
             return  # a ghost: its owner computes it
         x_i = position[i]
         v_i = vec()
-        if wp.static(gradients):
+        if wp.static(gradients or cullen_dehnen):
             v_i = velocity[i]
+        a_i = vec()
+        if wp.static(cullen_dehnen):
+            a_i = previous_acceleration[i]
         div_sum = scalar(0.0)
         curl_sum = grad3(zero, zero, zero)
+        c_sum = matrix()
+        dv_sum = matrix()
+        da_sum = matrix()
         p_i = grid_point(x_i, params.core.grid_lower, params.core.grid_scale)
         h = scalar(smoothing_length[i])
         rho = scalar(0.0)
@@ -112,6 +129,10 @@ def density_kernel(spec: PhysicsSpec):
                 drho_dh = zero
                 div_sum = zero
                 curl_sum = grad3(zero, zero, zero)
+                if wp.static(cullen_dehnen):
+                    c_sum = matrix()
+                    dv_sum = matrix()
+                    da_sum = matrix()
                 reach = support * h
                 query = wp.hash_grid_query(grid, p_i, reach * params.core.grid_max_scale)
                 for j in query:
@@ -129,6 +150,12 @@ def density_kernel(spec: PhysicsSpec):
                                 scale = mass[j] * dw / r
                                 div_sum += scale * wp.dot(v_ij, d)
                                 curl_sum += scale * curl_term(v_ij, d)
+                        if wp.static(cullen_dehnen):
+                            if r > zero:
+                                grad_w = d * (mass[j] * dw / r)
+                                c_sum += wp.outer(-d, grad_w)
+                                dv_sum += wp.outer(velocity[j] - v_i, grad_w)
+                                da_sum += wp.outer(previous_acceleration[j] - a_i, grad_w)
                 target = m_i * eta_power(params.adaptive_h.eta / h)
                 mismatch = rho - target
                 if wp.abs(mismatch) <= params.adaptive_h.tolerance * target:
@@ -151,6 +178,7 @@ def density_kernel(spec: PhysicsSpec):
                 else:
                     wp.atomic_add(h_status, UNCONVERGED, 1)
             smoothing_length[i] = h
+            neighbour_h[i] = h  # the reach sweep raises it to the largest h_j that reaches i
             om = one + h / (dim * rho) * drho_dh
             if not converged and h >= params.core.h_max * scalar(0.999):
                 # h is pinned at the cap and no longer a function of rho: no grad-h term.
@@ -173,6 +201,12 @@ def density_kernel(spec: PhysicsSpec):
                             scale = mass[j] * kernel_derivative(r, h) / r
                             div_sum += scale * wp.dot(v_ij, d)
                             curl_sum += scale * curl_term(v_ij, d)
+                    if wp.static(cullen_dehnen):
+                        if r > zero:
+                            grad_w = d * (mass[j] * kernel_derivative(r, h) / r)
+                            c_sum += wp.outer(-d, grad_w)
+                            dv_sum += wp.outer(velocity[j] - v_i, grad_w)
+                            da_sum += wp.outer(previous_acceleration[j] - a_i, grad_w)
         if wp.static(gradients):
             velocity_divergence[i] = -div_sum / rho
             velocity_curl[i] = wp.length(curl_sum) / rho
@@ -181,6 +215,16 @@ def density_kernel(spec: PhysicsSpec):
         pressure[i] = p
         if wp.static(conductivity):
             specific_energy[i] = specific_energy_of(p, rho, params.core.gamma)
-        sound_speed[i] = eos_sound_speed(p, rho, params.core.gamma)
+        c = eos_sound_speed(p, rho, params.core.gamma)
+        sound_speed[i] = c
+        if wp.static(cullen_dehnen):
+            grad_v = cd.gradient(c_sum, dv_sum, rho)
+            grad_a = cd.gradient(c_sum, da_sum, rho)
+            velocity_divergence[i] = cd.divergence(grad_v)
+            velocity_curl[i] = cd.curl_magnitude(grad_v)
+            alpha_loc = cd.local_alpha(params.viscosity, grad_v, grad_a, c, h)
+            alpha_i = wp.clamp(wp.max(alpha[i], alpha_loc), params.viscosity.alpha_min, params.viscosity.alpha)
+            alpha[i] = alpha_i
+            alpha_rate[i] = cd.decay_rate(params.viscosity, alpha_i, alpha_loc, c, h)
 
     return compute_density

@@ -9,7 +9,9 @@ For one h this is exactly dv_i/dt = -sum_j m_j (P_i/rho_i^2 + P_j/rho_j^2 + Pi_i
 Springel (2010, ARA&A 48, 391). With per-particle h the pressure term is written with each particle's
 own kernel (Springel & Hernquist 2002 with f_i = 1): it is the form consistent with the density sum,
 so the pairwise forces stay antisymmetric (momentum exact) and dE/dt = 0 without viscosity.
-The signal velocity v_sig,i = max_j (c_i + c_j - 3 min(w_ij, 0)) (Monaghan 1997) sets the time step.
+The signal velocity v_sig,i = max_j (c_i + c_j min(1, h_i / h_j) - 3 min(w_ij, 0)) (Monaghan 1997, with
+the sparser neighbour's sound speed weighted by the h ratio) sets the time step. With adaptive h and
+the solver's local reach each particle queries its own radius (smoothing_length.py: neighbour_h).
 Artificial viscosity and its switches (viscosity.py) and artificial conductivity (conductivity.py)
 are compiled in only when enabled; their pair terms are the wp.funcs of their modules. With
 adaptive h the pressure terms carry the grad-h factors: P_i / (Omega_i rho_i^2) (Springel &
@@ -50,6 +52,8 @@ def force_kernel(spec: PhysicsSpec):
     adaptive = spec.adaptive_h
     balsara = viscous and spec.viscosity.balsara
     time_dependent = viscous and spec.viscosity.time_dependent_alpha
+    # Cullen-Dehnen sets alpha and its rate in the density sweep and needs this sweep's acceleration.
+    cullen_dehnen = viscous and spec.viscosity.cullen_dehnen
     conductivity = spec.conductivity
     entropy_changes = spec.entropy_changes
     single_h = spec.single_h
@@ -79,6 +83,8 @@ def force_kernel(spec: PhysicsSpec):
         signal_velocity: wp.array(dtype=scalar),
         entropy_rate: wp.array(dtype=scalar),
         alpha_rate: wp.array(dtype=scalar),
+        previous_acceleration: wp.array(dtype=vec),
+        neighbour_h: wp.array(dtype=scalar),
     ):
         i = wp.hash_grid_point_id(grid, wp.tid())
         if i >= params.core.owned_count:
@@ -106,8 +112,12 @@ def force_kernel(spec: PhysicsSpec):
         if wp.static(time_dependent):
             alpha_i = alpha[i]
         v_sig_max = c_i
+        query_radius = params.core.query_radius
+        if wp.static(adaptive):
+            if params.core.local_reach != 0:
+                query_radius = support * neighbour_h[i] * params.core.grid_max_scale
         query = wp.hash_grid_query(
-            grid, grid_point(x_i, params.core.grid_lower, params.core.grid_scale), params.core.query_radius
+            grid, grid_point(x_i, params.core.grid_lower, params.core.grid_scale), query_radius
         )
         for j in query:
             if j != i:
@@ -135,7 +145,13 @@ def force_kernel(spec: PhysicsSpec):
                         p_over_rho2_j = p_over_rho2_j / omega[j]
                     scale = p_over_rho2_i * dw_i + p_over_rho2_j * dw_j
                     approaching = wp.min(w, zero)
-                    v_sig_max = wp.max(v_sig_max, c_i + c_j - three * approaching)
+                    # A sparser neighbour's sound speed counts at h_i / h_j: its pressure, seen through
+                    # its kernel, changes on its time scale h_j / c_j, not h_i / c_j (else a dense
+                    # particle at a 1000:1 contact would step 1000x too finely).
+                    c_j_signal = c_j
+                    if wp.static(not single_h):
+                        c_j_signal = c_j * wp.min(one, h_i / h_j)
+                    v_sig_max = wp.max(v_sig_max, c_i + c_j_signal - three * approaching)
                     if wp.static(viscous):
                         if w < zero:
                             dw_mean = half * (dw_i + dw_j)
@@ -158,7 +174,9 @@ def force_kernel(spec: PhysicsSpec):
         if wp.static(entropy_changes):
             gamma = params.core.gamma
             entropy_rate[i] = (gamma - one) / wp.pow(rho_i, gamma - one) * (half * heating + conduction)
-        if wp.static(time_dependent):
+        if wp.static(cullen_dehnen):
+            previous_acceleration[i] = accel
+        if wp.static(time_dependent and not cullen_dehnen):
             alpha_rate[i] = alpha_rate_of(params.viscosity, velocity_divergence[i], alpha_i, f_i, c_i, h_i)
 
     return compute_forces

@@ -10,13 +10,25 @@ enters the forces as P_i / (Omega_i rho_i^2). h is capped at the neighbour grid'
 
 Enabled by `smoothing.h_mode = "adaptive"`; the `[smoothing]` table (warp_sph.smoothing.config)
 gives eta, the tolerance and the iteration count.
+
+Large contrasts of h (a 1000:1 contact has h_sparse / h_dense = 1000 in 1D) make two things
+expensive that are cheap at one h: cells sized for the largest h hold thousands of particles of the
+smallest (the solver then chooses narrower cells from the h histogram, neighbors.py
+`cells_for_h_range`), and the force sweep's query radius must reach every j whose kernel reaches i,
+so one global radius (the largest h) scans thousands of candidates for each dense particle. The
+reach sweep gives each particle its own: neighbour_h_i = max(h_i, max_j {h_j : |r_ij| < support h_j}),
+scattered by every particle j over its own support (atomic max; its cost is one density sweep's
+single pass). One process only: on several, the force sweep keeps the global radius.
 """
 
 import functools
 
 import warp as wp
 
-from ..precision import scalar_type
+from ..neighbors import grid_point_function
+from ..precision import scalar_type, vector_type
+from ..smoothing import get_smoothing_kernel
+from ..space import space_functions
 from .terms import Field, Term
 
 UNCONVERGED, AT_CAP = 0, 1
@@ -46,7 +58,9 @@ TERM = Term(
     table="smoothing",
     key=lambda table: table.h_mode == "adaptive",
     fields=(Field("omega", "scalar", "adaptive h: grad-h correction Omega = 1 + h / (d rho) sum_j m_j dW/dh [1]",
-                  neighbours="forces"),),
+                  neighbours="forces"),
+            Field("neighbour_h", "scalar", "adaptive h: the largest h_j whose kernel reaches particle i, its force "
+                  "query radius / support [length]", saved=False)),
     parameters_type=parameters_type,
     parameters=lambda table: {"eta": table.eta, "tolerance": table.tolerance, "iterations": table.max_iterations},
     labels=lambda key: ["adaptive_smoothing_length", "grad_h_terms"],
@@ -66,3 +80,35 @@ def eta_power_function(dimension: int, precision: str):
         return p
 
     return eta_power
+
+
+@functools.cache
+def reach_kernel(dimension: int, precision: str, smoothing_kernel: str, periodic: tuple[bool, ...]):
+    """The reach sweep: neighbour_h[i] = max(neighbour_h[i], h_j) for every i inside j's support (the
+    density sweep sets neighbour_h[i] = h_i first). Threads are the scattering particles j."""
+    scalar = scalar_type(precision)
+    vec = vector_type(dimension, precision)
+    support = scalar(get_smoothing_kernel(smoothing_kernel).support)
+    displacement, _ = space_functions(dimension, precision, periodic)
+    grid_point = grid_point_function(dimension, precision)
+    from .spec import physics_parameters_type
+
+    params_type = physics_parameters_type(dimension, precision)
+
+    @wp.kernel(module="unique", enable_backward=False)
+    def scatter_reach(grid: wp.uint64, params: params_type, position: wp.array(dtype=vec),
+                      smoothing_length: wp.array(dtype=scalar), neighbour_h: wp.array(dtype=scalar)):
+        j = wp.hash_grid_point_id(grid, wp.tid())
+        x_j = position[j]
+        h_j = smoothing_length[j]
+        reach = support * h_j
+        query = wp.hash_grid_query(grid, grid_point(x_j, params.core.grid_lower, params.core.grid_scale),
+                                   reach * params.core.grid_max_scale)
+        for i in query:
+            if i < params.core.owned_count:
+                d = displacement(x_j, position[i], params.core.box_length)
+                # Only where h_j is the larger: the common case (i's own h) costs no atomic.
+                if h_j > neighbour_h[i] and wp.dot(d, d) < reach * reach:
+                    wp.atomic_max(neighbour_h, i, h_j)
+
+    return scatter_reach

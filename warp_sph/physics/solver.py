@@ -11,9 +11,11 @@ import functools
 import inspect
 import math
 
+import numpy as np
+
 import warp as wp
 
-from ..neighbors import NeighborGrid
+from ..neighbors import NeighborGrid, cells_for_h_range
 from ..precision import scalar_type
 from ..smoothing import get_smoothing_kernel
 from ..initial_conditions import Domain
@@ -21,11 +23,14 @@ from ..state import ParticleState
 from .density import density_kernel
 from .forces import force_kernel
 from .gravity.solver import GravitySolver
-from .smoothing_length import AT_CAP, UNCONVERGED
+from .smoothing_length import AT_CAP, UNCONVERGED, reach_kernel
 from .spec import RunPlan, physics_parameters
 
 H_HEADROOM = 1.3
 """Adaptive h: the grid reaches this factor beyond the largest h, so h can grow for a batch of steps."""
+
+H_BINS = 48
+"""Adaptive h: half-octave bins of the h histogram below the grid's cap (24 octaves)."""
 
 
 @functools.cache
@@ -43,7 +48,10 @@ class HydroSolver:
         the slots the grid hashes at first (default particle_count; it follows the state's)."""
         spec = plan.spec
         self.spec = spec
+        self.configured_cells_per_radius = cells_per_radius
         self.cells_per_radius = cells_per_radius
+        """Cells per interaction radius of the current grid (adaptive h may choose finer ones)."""
+        self.eta = float(plan.config.smoothing.eta)
         self.domain = domain
         self.device = device
         self.particle_count = particle_count
@@ -66,6 +74,8 @@ class HydroSolver:
         self._resize_grid(max_smoothing_length * (H_HEADROOM if spec.adaptive_h else 1.0))
         self._density = density_kernel(spec)
         self._forces = force_kernel(spec)
+        self._reach = (reach_kernel(spec.dimension, spec.precision, spec.smoothing_kernel, spec.periodic)
+                       if spec.adaptive_h else None)
         # Gravity: nothing compiled, nothing launched without its table.
         self.gravity = None
         if spec.gravity is not None:
@@ -92,6 +102,9 @@ class HydroSolver:
         core.query_radius = s(self.grid.query_radius)
         core.grid_max_scale = s(self.grid.max_scale)
         core.h_max = s(h_cap)
+        # Per-particle force queries pay off where the cells are finer than the largest radius; on
+        # several processes the ghosts' h would have to reach the scatter first (not done).
+        core.local_reach = int(self.spec.adaptive_h and self.cells_per_radius > 3 and self.halo is None)
         self.h_cap = h_cap
         self.grid_generation += 1
 
@@ -129,6 +142,8 @@ class HydroSolver:
         self.before_sweep("density", state)
         self.update_neighbors(state)
         self.compute_density(state)
+        if self._reach is not None and self.params.core.local_reach:
+            self._launch(self._reach, state)
         self.before_sweep("forces", state)
         self.compute_forces(state)
         if self.gravity is not None:
@@ -156,10 +171,27 @@ class HydroSolver:
         if self.reduce is not None:  # every process resizes its grid alike
             h_max = float(self.reduce(h_max, "max"))
         near_cap = h_max > self.h_cap / (0.5 * (1.0 + H_HEADROOM)) and self.h_cap < self.h_limit
-        if status[AT_CAP] > 0 or near_cap or h_max < 0.5 * self.h_cap:
-            self._resize_grid(h_max * H_HEADROOM)
+        resize = status[AT_CAP] > 0 or near_cap or h_max < 0.5 * self.h_cap
+        h_cap = min(h_max * H_HEADROOM, self.h_limit) if resize else self.h_cap
+        cells = self._cells_for(state, h_cap)
+        if resize or cells != self.cells_per_radius:
+            self.cells_per_radius = cells
+            self._resize_grid(h_cap)
             return True
         return False
+
+    def _cells_for(self, state: ParticleState, h_cap: float) -> float:
+        """Cells per radius for the current h distribution (neighbors.py: cells_for_h_range)."""
+        counts = wp.zeros(H_BINS, dtype=wp.int32, device=self.device)
+        wp.launch(_h_histogram_kernel(self.spec.precision), dim=state.particle_count,
+                  inputs=[state.smoothing_length, h_cap], outputs=[counts], device=self.device)
+        counts = counts.numpy().astype(np.float64)
+        if self.reduce is not None:
+            counts = np.asarray(self.reduce(counts, "sum"), dtype=np.float64)
+        centres = h_cap * 2.0 ** (-(np.arange(H_BINS) + 0.5) / 2.0)
+        return cells_for_h_range(centres[::-1], counts[::-1], h_cap, self.spec.dimension, self.eta,
+                                 self.smoothing.support, self.configured_cells_per_radius, self.domain.lengths,
+                                 self.domain.periodic)
 
     def sort_particles(self, state: ParticleState, scratch: dict):
         """Reorder the persistent arrays into hash-grid cell order (memory locality of the sweeps).
@@ -191,6 +223,19 @@ def _gather_kernel(dtype):
         target[tid] = source[wp.hash_grid_point_id(grid, tid)]
 
     return gather_in_cell_order
+
+
+@functools.cache
+def _h_histogram_kernel(precision: str):
+    scalar = scalar_type(precision)
+
+    @wp.kernel(module="unique", enable_backward=False)
+    def h_histogram(h: wp.array(dtype=scalar), h_cap: float, counts: wp.array(dtype=wp.int32)):
+        # Half-octave bins below the cap: bin k holds h in (h_cap 2^-(k+1)/2, h_cap 2^-k/2].
+        k = int(wp.floor(2.0 * wp.log2(h_cap / float(h[wp.tid()]))))
+        wp.atomic_add(counts, wp.clamp(k, 0, wp.static(H_BINS - 1)), 1)
+
+    return h_histogram
 
 
 @functools.cache

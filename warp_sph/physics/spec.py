@@ -166,6 +166,9 @@ def core_parameters_type(dimension: int, precision: str):
         grid_max_scale: scalar
         h_max: scalar
         """Largest h the neighbour grid reaches (the cap of the adaptive h solve)."""
+        local_reach: int
+        """1: the force sweep queries each particle's own radius, support x neighbour_h (adaptive h,
+        one process, see smoothing_length.py); 0: the grid's query radius for all."""
         owned_count: int
         """Sweeps compute particles i < owned_count only: the slots behind them are ghosts, other
         processes' particles read as neighbours j (warp_sph/parallel; one process has none)."""

@@ -32,7 +32,8 @@ from ..schema import Table, at_least, option, positive
 from .terms import Field, Term
 
 VISCOSITY_MODELS = ("monaghan_gingold", "signal_velocity")
-VISCOSITY_SWITCHES = ("none", "balsara", "morris_monaghan", "morris_monaghan_balsara")
+VISCOSITY_SWITCHES = ("none", "balsara", "morris_monaghan", "morris_monaghan_balsara", "cullen_dehnen",
+                      "cullen_dehnen_balsara")
 
 
 class ViscosityConfig(Table):
@@ -44,10 +45,14 @@ class ViscosityConfig(Table):
                          check=at_least(0.0))
     epsilon: float = option(0.01, "monaghan_gingold: softening of mu_ij, in units of h^2", check=positive)
     switch: str = option("none", "balsara: shear limiter (Balsara 1995); morris_monaghan: time-dependent alpha in "
-                         "[alpha_min, alpha] (Morris & Monaghan 1997); morris_monaghan_balsara: both",
+                         "[alpha_min, alpha] (Morris & Monaghan 1997); morris_monaghan_balsara: both; "
+                         "cullen_dehnen: alpha in [alpha_min, alpha] raised by the rate of compression "
+                         "(Cullen & Dehnen 2010); cullen_dehnen_balsara: with Balsara's factor",
                          choices=VISCOSITY_SWITCHES)
-    alpha_min: float = option(0.1, "morris_monaghan: floor of the time-dependent alpha", check=at_least(0.0))
-    decay: float = option(0.1, "morris_monaghan: alpha decays on the time scale h / (decay c)", check=positive)
+    alpha_min: float = option(0.1, "morris_monaghan, cullen_dehnen: floor of the time-dependent alpha",
+                              check=at_least(0.0))
+    decay: float = option(0.1, "morris_monaghan, cullen_dehnen: alpha decays on the time scale h / (decay c)",
+                          check=positive)
 
 
 @dataclass(frozen=True)
@@ -59,11 +64,16 @@ class ViscositySpec:
 
     @property
     def balsara(self) -> bool:
-        return self.switch in ("balsara", "morris_monaghan_balsara")
+        return self.switch in ("balsara", "morris_monaghan_balsara", "cullen_dehnen_balsara")
+
+    @property
+    def cullen_dehnen(self) -> bool:
+        """alpha and its rate come from the density sweep's matrix-corrected gradients."""
+        return self.switch.startswith("cullen_dehnen")
 
     @property
     def time_dependent_alpha(self) -> bool:
-        return self.switch.startswith("morris_monaghan")
+        return self.switch.startswith("morris_monaghan") or self.cullen_dehnen
 
     @property
     def velocity_gradients(self) -> bool:
@@ -104,13 +114,20 @@ TERM = Term(
     table="physics.viscosity",
     key=lambda table: None if table is None else ViscositySpec(table.model, table.switch),
     fields=(
+        Field("previous_acceleration", "vector", "cullen_dehnen: hydrodynamic acceleration of the last force sweep, "
+              "for d(div v)/dt [length/time^2]", persistent=True, neighbours="density",
+              when=lambda key: key.cullen_dehnen),
         Field("velocity_divergence", "scalar", "viscosity switches: SPH estimate of div v [1/time]",
               neighbours="forces", when=lambda key: key.velocity_gradients),
         Field("velocity_curl", "scalar", "viscosity switches: |curl v| [1/time]",
               neighbours="forces", when=lambda key: key.velocity_gradients),
-        # Starts at the maximum: initial discontinuities need full viscosity at once.
+        # Morris-Monaghan starts at the maximum: initial discontinuities need full viscosity at once.
+        # Cullen-Dehnen starts at the minimum and its trigger raises alpha where the initial state
+        # compresses (before the first step, integrators.py); a maximum at t = 0 would damp a seeded
+        # perturbation for the first decay times (measured: Kelvin-Helmholtz, README).
         Field("alpha", "scalar", "time-dependent viscosity: per-particle alpha [1]", persistent=True, rk2_start=True,
-              neighbours="forces", when=lambda key: key.time_dependent_alpha, initial=lambda table: table.alpha),
+              neighbours="forces", when=lambda key: key.time_dependent_alpha,
+              initial=lambda table: table.alpha_min if table.switch.startswith("cullen_dehnen") else table.alpha),
         Field("alpha_rate", "scalar", "time-dependent viscosity: d alpha / dt [1/time]",
               when=lambda key: key.time_dependent_alpha),
     ),
@@ -197,3 +214,69 @@ def viscosity_functions(key: ViscositySpec, precision: str) -> SimpleNamespace:
         return source - (alpha - p.alpha_min) * p.decay * c / h
 
     return SimpleNamespace(pair=pair, balsara_factor=balsara_factor, alpha_rate=alpha_rate)
+
+
+@functools.cache
+def cullen_dehnen_functions(dimension: int, precision: str) -> SimpleNamespace:
+    """The wp.funcs of the Cullen-Dehnen switch, for the density sweep:
+
+    gradient(C, D, rho) -> D C^-1 (the linearly exact gradient; the standard estimate D / rho where
+    C is singular: fewer than d+1 neighbours in general position), local_alpha(params, grad_v,
+    grad_a, c, h) -> alpha_loc, and the divergence and |curl| of a gradient.
+    """
+    scalar = scalar_type(precision)
+    params_type = _parameters_type(precision)
+    matrix = wp.types.matrix(shape=(dimension, dimension), dtype=scalar)
+    zero = scalar(0.0)
+    dim = scalar(dimension)
+
+    @wp.func
+    def gradient(c_matrix: matrix, d_matrix: matrix, rho: scalar):
+        if wp.static(dimension == 1):
+            g = matrix()
+            if c_matrix[0, 0] > scalar(1.0e-3) * rho:
+                g[0, 0] = d_matrix[0, 0] / c_matrix[0, 0]
+            else:
+                g[0, 0] = d_matrix[0, 0] / rho
+            return g
+        else:
+            det = wp.determinant(c_matrix)
+            # Well-conditioned when det C ~ rho^d (a full neighbourhood gives C ~ rho I).
+            if det > scalar(1.0e-3) * wp.pow(rho, dim):
+                return d_matrix @ wp.inverse(c_matrix)
+            return d_matrix / rho
+
+    @wp.func
+    def divergence(g: matrix):
+        return wp.trace(g)
+
+    @wp.func
+    def curl_magnitude(g: matrix):
+        if wp.static(dimension == 1):
+            return zero
+        elif wp.static(dimension == 2):
+            return wp.abs(g[1, 0] - g[0, 1])
+        else:
+            cx = g[2, 1] - g[1, 2]
+            cy = g[0, 2] - g[2, 0]
+            cz = g[1, 0] - g[0, 1]
+            return wp.sqrt(cx * cx + cy * cy + cz * cz)
+
+    @wp.func
+    def local_alpha(p: params_type, grad_v: matrix, grad_a: matrix, c: scalar, h: scalar):
+        div_v = wp.trace(grad_v)
+        # d(div v)/dt = d_k a_k - (d_k v_l)(d_l v_k)
+        ddiv_dt = wp.trace(grad_a) - wp.trace(grad_v @ grad_v)
+        traceless = grad_v - wp.identity(n=dimension, dtype=scalar) * (div_v / dim)
+        shear2 = wp.ddot(traceless, traceless)
+        div2 = div_v * div_v
+        xi = div2 / (div2 + shear2 + scalar(1.0e-4) * c * c / (h * h) + scalar(1.0e-30))
+        a = xi * wp.max(-ddiv_dt, zero) * h * h
+        return p.alpha * a / (a + c * c)
+
+    @wp.func
+    def decay_rate(p: params_type, alpha: scalar, alpha_loc: scalar, c: scalar, h: scalar):
+        return -(alpha - alpha_loc) * p.decay * c / h
+
+    return SimpleNamespace(matrix=matrix, gradient=gradient, divergence=divergence, curl_magnitude=curl_magnitude,
+                           local_alpha=local_alpha, decay_rate=decay_rate)

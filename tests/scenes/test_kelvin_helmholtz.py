@@ -1,0 +1,49 @@
+"""The Kelvin-Helmholtz set-up: the stretched equal-mass lattice and the discrete pressure equilibrium."""
+
+import numpy as np
+import pytest
+
+from conftest import CONFIGS
+from warp_sph.config import load_config
+from warp_sph.engine import Engine
+from warp_sph.scenes import build_scene
+from warp_sph.scenes.kelvin_helmholtz import particle_count, profile
+
+
+def scene(*overrides, resolution=32):
+    config = load_config(CONFIGS / "kelvin_helmholtz.toml", overrides=[f"scene.resolution={resolution}", *overrides])
+    return config, build_scene(config)
+
+
+def test_stretched_lattice_has_equal_masses_and_rows_spaced_by_the_density():
+    config, built = scene()
+    initial = built.initial_conditions
+    assert len(initial.masses) == particle_count(config)
+    np.testing.assert_allclose(initial.masses, initial.masses[0], rtol=0, atol=0)
+    heights = np.unique(initial.positions[:, 1])
+    assert len(initial.masses) == len(heights) * config.scene.resolution
+    # The mass between consecutive rows (int rho dy, by a fine midpoint rule) is the same for every
+    # pair: the rows follow the density through the interfaces.
+    between = []
+    for lo, hi in zip(heights[:-1], heights[1:]):
+        y = lo + (np.arange(400) + 0.5) / 400 * (hi - lo)
+        between.append(profile(config.scene, y)[0].mean() * (hi - lo))
+    np.testing.assert_allclose(between, np.mean(between), rtol=1e-4)
+    # Total mass = int rho dA = 0.5 rho_1 + 0.5 rho_2 up to the interfaces' exponential tails.
+    assert abs(initial.masses.sum() - 1.5) < 1e-3
+
+
+@pytest.mark.parametrize("equilibrium, uniform", [(True, True), (False, False)])
+def test_pressure_equilibrium_makes_the_sph_pressure_uniform(equilibrium, uniform):
+    config, built = scene(f"scene.pressure_equilibrium={'true' if equilibrium else 'false'}")
+    engine = Engine(built.initial_conditions, config, device="cpu")
+    pressure = engine.get("pressure")
+    spread = (pressure.max() - pressure.min()) / config.scene.pressure
+    assert (spread < 1e-5) == uniform, spread
+
+
+def test_two_lattices_remain_available():
+    config, built = scene("scene.lattice=two_lattices")
+    initial = built.initial_conditions
+    assert len(initial.masses) == particle_count(config)
+    assert np.ptp(initial.masses) > 0  # masses rho * cell area
