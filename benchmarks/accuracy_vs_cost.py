@@ -17,9 +17,13 @@ Problems and errors (all against exact or steady references; means are over part
 The sweep (the subset of resolution x kernel x eta x h-mode x viscosity switch x precision x CFL).
 Every variant keeps the config file's other settings (viscosity model, alpha, beta, ...):
 
-  default      the constant-h M4 baseline: h_mode = uniform, cubic_spline, eta = 1.2, the file's
-               precision / CFL / switch (sod: float64, CFL 0.25, switch none). Run at extra (higher)
-               resolutions so that its error-vs-time curve spans the presets' wall times.
+  default      the seed's scheme as a baseline: h_mode = uniform, cubic_spline, eta = 1.2, constant
+               alpha = 1 (switch none), the file's precision / CFL / model / beta. Run at extra
+               (higher) resolutions so that its error-vs-time curve spans the presets' wall times.
+  shipped      the config file as shipped: the default scheme (adaptive h, the Cullen-Dehnen switch).
+  shipped -switch (alpha=1), shipped -adaptive h, shipped switch=balsara, shipped switch=morris_monaghan
+               the shipped config with one ingredient replaced: constant alpha = 1; uniform h at eta 1.2;
+               Balsara's limiter with alpha = 1; Morris-Monaghan's alpha in [alpha_min, alpha].
   fast, balanced, accurate
                the presets of warp_sph.config.PRESETS (kernel, eta, h mode, precision, CFL, switch).
   adaptive h, one per kernel, each at the kernel's recommended eta (cubic 1.2, quartic/quintic 1.0,
@@ -86,6 +90,16 @@ RECOMMENDED_ETA = {"cubic_spline": 1.2, "quartic_spline": 1.0, "quintic_spline":
                    "wendland_c2": 1.44, "wendland_c4": 1.81, "wendland_c6": 2.08}
 PRESET_NAMES = ("fast", "balanced", "accurate")
 DEFAULT = "default"
+SHIPPED = "shipped"
+CONSTANT_ALPHA = ["physics.viscosity.switch=none", "physics.viscosity.alpha=1.0"]
+"""The seed's viscosity: constant alpha = 1 (the shipped configs' beta)."""
+INGREDIENTS_OFF = {
+    "-switch (alpha=1)": CONSTANT_ALPHA,
+    "-adaptive h": ["smoothing.h_mode=uniform", "smoothing.eta=1.2"],
+    "switch=balsara": ["physics.viscosity.switch=balsara", "physics.viscosity.alpha=1.0"],
+    "switch=morris_monaghan": ["physics.viscosity.switch=morris_monaghan"],
+}
+"""The shipped config with one ingredient of the default scheme replaced (what each one buys)."""
 
 
 # ------------------------------------------------------------------------------------------- metrics
@@ -190,7 +204,11 @@ PROBLEMS = {
 
 def variants(problem: Problem, quick: bool) -> list[tuple[str, list[str]]]:
     """(name, overrides) of every variant of a problem."""
-    out = [(DEFAULT, ["smoothing.h_mode=uniform", "smoothing.kernel=cubic_spline", "smoothing.eta=1.2"])]
+    out = [(DEFAULT, ["smoothing.h_mode=uniform", "smoothing.kernel=cubic_spline", "smoothing.eta=1.2"]
+            + CONSTANT_ALPHA)]
+    # The shipped config (the default scheme), then each of its ingredients taken out on its own.
+    out += [(SHIPPED, [])]
+    out += [(f"{SHIPPED} {name}", overrides) for name, overrides in INGREDIENTS_OFF.items()]
     out += [(p, [f"preset={p}"]) for p in PRESET_NAMES]
     kernels = ("wendland_c2", "quintic_spline") if quick else tuple(RECOMMENDED_ETA)
     for k in kernels:

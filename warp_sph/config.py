@@ -44,14 +44,17 @@ PRESETS: dict[str, dict[str, object]] = {
     "fast": {
         "smoothing.kernel": "cubic_spline", "smoothing.eta": 1.2, "smoothing.h_mode": "uniform",
         "run.precision": "float32", "time.cfl": 0.3, "physics.viscosity.switch": "none",
+        "physics.viscosity.alpha": 1.0,
     },
     "balanced": {
-        "smoothing.kernel": "cubic_spline", "smoothing.eta": 1.2, "smoothing.h_mode": "adaptive",
-        "run.precision": "float32", "time.cfl": 0.25, "physics.viscosity.switch": "balsara",
+        "smoothing.kernel": "cubic_spline", "smoothing.eta": 1.0, "smoothing.h_mode": "adaptive",
+        "run.precision": "float32", "time.cfl": 0.25, "physics.viscosity.switch": "cullen_dehnen",
+        "physics.viscosity.alpha_min": 0.0,
     },
     "accurate": {
-        "smoothing.kernel": "quintic_spline", "smoothing.eta": 1.0, "smoothing.h_mode": "adaptive",
-        "run.precision": "float64", "time.cfl": 0.2, "physics.viscosity.switch": "balsara",
+        "smoothing.kernel": "cubic_spline", "smoothing.eta": 1.0, "smoothing.h_mode": "adaptive",
+        "run.precision": "float64", "time.cfl": 0.2, "physics.viscosity.switch": "cullen_dehnen",
+        "physics.viscosity.alpha_min": 0.0,
     },
 }
 

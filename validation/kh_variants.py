@@ -1,0 +1,60 @@
+"""Kelvin-Helmholtz M(t) of several viscosity variants at one resolution, one JSON line per run.
+
+    python validation/kh_variants.py --resolution 256 --t-end 1.5 --out DIR [--device cuda:0]
+
+Variants: the shipped config (configs/kelvin_helmholtz.toml), then the listed alternatives. Each
+line holds M(t) every 0.1 (McNally et al. 2012 mode amplitude), steps and wall time; the file is
+rewritten after every run, so a time limit keeps the finished ones. Meant for the GPU machine
+(benchmarks/device_short.sh), where 256^2 takes seconds.
+"""
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+
+VARIANTS = {
+    "shipped": [],
+    "cullen_dehnen": ["physics.viscosity.switch=cullen_dehnen"],
+    "cullen_dehnen_balsara": ["physics.viscosity.switch=cullen_dehnen_balsara"],
+    "constant_alpha": ["physics.viscosity.switch=none", "physics.viscosity.alpha=1.0"],
+}
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--resolution", type=int, default=256)
+    parser.add_argument("--t-end", type=float, default=1.5)
+    parser.add_argument("--variants", default=",".join(VARIANTS))
+    parser.add_argument("--device", default=None)
+    parser.add_argument("--out", default="runs/kh_variants")
+    args = parser.parse_args()
+    import warp as wp
+
+    from warp_sph.validation.problems import validate_kelvin_helmholtz
+
+    wp.config.quiet = True
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / f"kh_variants_{args.resolution}.jsonl"
+    lines = []
+    for name in args.variants.split(","):
+        t0 = time.perf_counter()
+        result = validate_kelvin_helmholtz(resolutions=(args.resolution,), device=args.device, t_end=args.t_end,
+                                           interval=0.1, overrides=VARIANTS[name], configs_dir=ROOT / "configs")
+        run = result["runs"][0]
+        record = {"variant": name, "resolution": args.resolution, "device": result["device"],
+                  "particles": run["particles"], "steps": run["steps"], "wall_s": run["wall_s"],
+                  "total_s": time.perf_counter() - t0, "finite": run["finite"],
+                  "M": {f"{t:.1f}": m for t, m in zip(run["times"], run["amplitudes"])}}
+        lines.append(json.dumps(record))
+        path.write_text("\n".join(lines) + "\n")
+        m = record["M"]
+        print(f"| {name} | {args.resolution} | {record['particles']} | {record['steps']} | {record['wall_s']:.1f} | "
+              f"{m.get('1.0', float('nan')):.4f} | {m.get('1.5', float('nan')):.4f} |", flush=True)
+
+
+if __name__ == "__main__":
+    main()
