@@ -119,6 +119,15 @@ def _update_kernels(spec, has_entropy_rate: bool):
     integrated like the entropy and kept within [alpha_min, alpha_max]."""
     scalar = scalar_type(spec.precision)
     has_alpha = spec.viscosity is not None and spec.viscosity.time_dependent_alpha
+    # Cullen-Dehnen: alpha jumps up to the sweep's alpha_local, then decays; the step keeps the
+    # acceleration its trigger reads next (so an extra evaluation, e.g. for output, changes nothing).
+    cullen_dehnen = spec.viscosity is not None and spec.viscosity.cullen_dehnen
+
+    @wp.func
+    def raised(alpha: scalar, alpha_local: scalar):
+        if wp.static(cullen_dehnen):
+            return wp.max(alpha, alpha_local)
+        return alpha
     vec = vector_type(spec.dimension, spec.precision)
     _, wrap = space_functions(spec.dimension, spec.precision, spec.periodic)
     frozen_particles = spec.frozen_particles
@@ -130,6 +139,7 @@ def _update_kernels(spec, has_entropy_rate: bool):
         acceleration: wp.array(dtype=vec), entropy_rate: wp.array(dtype=scalar), frozen: wp.array(dtype=wp.int32),
         position: wp.array(dtype=vec), velocity: wp.array(dtype=vec), entropy: wp.array(dtype=scalar),
         alpha_rate: wp.array(dtype=scalar), alpha: wp.array(dtype=scalar), alpha_min: scalar, alpha_max: scalar,
+        alpha_local: wp.array(dtype=scalar), previous_acceleration: wp.array(dtype=vec),
     ):
         i = wp.tid()
         dt = scalar(clock[DT])
@@ -137,13 +147,16 @@ def _update_kernels(spec, has_entropy_rate: bool):
         if wp.static(frozen_particles):
             moving = frozen[i] == 0
         v = velocity[i]
+        if wp.static(cullen_dehnen):
+            previous_acceleration[i] = acceleration[i]
         if moving:
             v = v + acceleration[i] * (half * dt)
             velocity[i] = v
             if wp.static(has_entropy_rate):
                 entropy[i] = entropy[i] + entropy_rate[i] * (half * dt)
             if wp.static(has_alpha):
-                alpha[i] = wp.clamp(alpha[i] + alpha_rate[i] * (half * dt), alpha_min, alpha_max)
+                alpha[i] = wp.clamp(raised(alpha[i], alpha_local[i]) + alpha_rate[i] * (half * dt), alpha_min,
+                                    alpha_max)
         position[i] = wrap(position[i] + v * dt, box_lower, box_length)
 
     @wp.kernel(module="unique", enable_backward=False)
@@ -152,6 +165,7 @@ def _update_kernels(spec, has_entropy_rate: bool):
         acceleration: wp.array(dtype=vec), entropy_rate: wp.array(dtype=scalar), frozen: wp.array(dtype=wp.int32),
         velocity: wp.array(dtype=vec), entropy: wp.array(dtype=scalar),
         alpha_rate: wp.array(dtype=scalar), alpha: wp.array(dtype=scalar), alpha_min: scalar, alpha_max: scalar,
+        alpha_local: wp.array(dtype=scalar), previous_acceleration: wp.array(dtype=vec),
     ):
         i = wp.tid()
         dt = scalar(clock[DT])
@@ -163,7 +177,8 @@ def _update_kernels(spec, has_entropy_rate: bool):
             if wp.static(has_entropy_rate):
                 entropy[i] = entropy[i] + entropy_rate[i] * (half * dt)
             if wp.static(has_alpha):
-                alpha[i] = wp.clamp(alpha[i] + alpha_rate[i] * (half * dt), alpha_min, alpha_max)
+                alpha[i] = wp.clamp(raised(alpha[i], alpha_local[i]) + alpha_rate[i] * (half * dt), alpha_min,
+                                    alpha_max)
 
     @wp.kernel(module="unique", enable_backward=False)
     def rk2_predict(
@@ -172,6 +187,7 @@ def _update_kernels(spec, has_entropy_rate: bool):
         position: wp.array(dtype=vec), velocity: wp.array(dtype=vec), entropy: wp.array(dtype=scalar),
         start_position: wp.array(dtype=vec), start_velocity: wp.array(dtype=vec), start_entropy: wp.array(dtype=scalar),
         alpha_rate: wp.array(dtype=scalar), alpha: wp.array(dtype=scalar), alpha_min: scalar, alpha_max: scalar,
+        alpha_local: wp.array(dtype=scalar), previous_acceleration: wp.array(dtype=vec),
         start_alpha: wp.array(dtype=scalar),
     ):
         i = wp.tid()
@@ -182,7 +198,9 @@ def _update_kernels(spec, has_entropy_rate: bool):
         start_velocity[i] = v
         start_entropy[i] = entropy[i]
         if wp.static(has_alpha):
-            start_alpha[i] = alpha[i]
+            start_alpha[i] = raised(alpha[i], alpha_local[i])
+        if wp.static(cullen_dehnen):
+            previous_acceleration[i] = acceleration[i]
         moving = True
         if wp.static(frozen_particles):
             moving = frozen[i] == 0
@@ -192,7 +210,8 @@ def _update_kernels(spec, has_entropy_rate: bool):
             if wp.static(has_entropy_rate):
                 entropy[i] = entropy[i] + entropy_rate[i] * (half * dt)
             if wp.static(has_alpha):
-                alpha[i] = wp.clamp(alpha[i] + alpha_rate[i] * (half * dt), alpha_min, alpha_max)
+                alpha[i] = wp.clamp(raised(alpha[i], alpha_local[i]) + alpha_rate[i] * (half * dt), alpha_min,
+                                    alpha_max)
 
     @wp.kernel(module="unique", enable_backward=False)
     def rk2_correct(
@@ -201,6 +220,7 @@ def _update_kernels(spec, has_entropy_rate: bool):
         position: wp.array(dtype=vec), velocity: wp.array(dtype=vec), entropy: wp.array(dtype=scalar),
         start_position: wp.array(dtype=vec), start_velocity: wp.array(dtype=vec), start_entropy: wp.array(dtype=scalar),
         alpha_rate: wp.array(dtype=scalar), alpha: wp.array(dtype=scalar), alpha_min: scalar, alpha_max: scalar,
+        alpha_local: wp.array(dtype=scalar), previous_acceleration: wp.array(dtype=vec),
         start_alpha: wp.array(dtype=scalar),
     ):
         i = wp.tid()
@@ -215,7 +235,8 @@ def _update_kernels(spec, has_entropy_rate: bool):
             if wp.static(has_entropy_rate):
                 entropy[i] = start_entropy[i] + entropy_rate[i] * dt
             if wp.static(has_alpha):
-                alpha[i] = wp.clamp(start_alpha[i] + alpha_rate[i] * dt, alpha_min, alpha_max)
+                alpha[i] = wp.clamp(raised(start_alpha[i], alpha_local[i]) + alpha_rate[i] * dt, alpha_min,
+                                    alpha_max)
 
     return kick_drift, kick, rk2_predict, rk2_correct
 
@@ -272,7 +293,8 @@ class Integrator:
     @property
     def _alpha_args(self) -> list:
         # Looked up at each launch: the state's arrays are replaced when it grows.
-        return [self.state.alpha_rate, self.state.alpha] + self._alpha_range
+        return ([self.state.alpha_rate, self.state.alpha] + self._alpha_range
+                + [self.state.alpha_local, self.state.previous_acceleration])
 
     def set_clock(self, time: float, stop: float):
         self.clock.assign(np.array([time, 0.0, stop, 0.0, 0.0], dtype=np.float64))
@@ -287,9 +309,10 @@ class Integrator:
         self.solver.evaluate(self.state)
         viscosity = self.solver.spec.viscosity
         if viscosity is not None and viscosity.cullen_dehnen:
-            # Its trigger reads the acceleration of the previous force sweep: a second evaluation
-            # gives the switch a real d(div v)/dt at t = 0 (alpha starts at alpha_min). A resumed run
-            # overwrites all of this with the checkpoint.
+            # Its trigger reads the acceleration a step keeps (previous_acceleration): a second
+            # evaluation gives the switch a real d(div v)/dt at t = 0 (alpha starts at alpha_min). A
+            # resumed run overwrites all of this with the checkpoint.
+            wp.copy(self.state.previous_acceleration, self.state.acceleration)
             self.solver.evaluate(self.state)
         self.derived_fields_current = True
 
@@ -397,7 +420,23 @@ class Integrator:
         wp.launch(self._advance, dim=1, inputs=[self.clock, self.steps], device=self.device)
 
     def refresh_derived_fields(self):
-        """Make density, pressure, sound speed, accelerations and signal velocities match the state."""
+        """Make density, pressure and sound speed match the state (for output and checks).
+
+        Leapfrog's next kick reads the accelerations and rates of the evaluation inside the last step
+        (at the drifted positions, before the closing kick), and the adaptive-h solve starts from the
+        last h: an evaluation for output would replace both, so that where a run writes output would
+        change its trajectory (and a resume from a checkpoint between snapshots would not be bit for
+        bit). In one process they are put back after it; on several, migration may reorder the
+        particles in the evaluation, and they are not (round-off differences).
+        """
         if not self.derived_fields_current:
+            keep = []
+            if self.scheme == "leapfrog" and self.solver.halo is None:
+                names = ("smoothing_length", "acceleration", "entropy_rate", "alpha_rate", "alpha_local",
+                         "signal_velocity")
+                keep = [(array, wp.clone(array)) for array in (getattr(self.state, n, None) for n in names)
+                        if array is not None]
             self.solver.evaluate(self.state)
+            for array, copy in keep:
+                wp.copy(array, copy)
             self.derived_fields_current = True

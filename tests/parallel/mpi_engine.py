@@ -19,11 +19,14 @@ from warp_sph.parallel import world
 FIELDS = ("position", "velocity", "density", "pressure", "entropy", "smoothing_length", "particle_id")
 
 CASES = {
-    # RK2 with viscosity, one constant h, frozen buffers at both ends, open box.
-    "sod": ("configs/sod.toml", ["scene.resolution=200", "time.t_end=0.2"], 300),
+    # RK2 with constant viscosity, one constant h, frozen buffers at both ends, open box.
+    "sod": ("configs/sod.toml", ["scene.resolution=200", "time.t_end=0.2", "smoothing.h_mode=uniform",
+                                 "smoothing.eta=1.2", "physics.viscosity.switch=none",
+                                 "physics.viscosity.alpha=1.0"], 300),
     # Adaptive h and RK2 in a periodic 2D box, strong shock: the grid cap grows as the blast expands.
     "sedov_2d": ("configs/sedov_2d.toml", ["scene.resolution=24", "run.precision=float64"], 60),
-    # Adaptive h, quintic kernel, Balsara switch (div v and curl v cross the halo), periodic 2D.
+    # Adaptive h, quintic kernel, the shipped Cullen-Dehnen switch (alpha, div v, curl v and the
+    # previous acceleration cross the halo), leapfrog, periodic 2D.
     "kelvin_helmholtz": ("configs/kelvin_helmholtz.toml", ["scene.resolution=24", "run.precision=float64"], 40),
     # The per-particle alpha (Morris-Monaghan) and u (conductivity) cross the halo; adaptive h in 1D.
     "sod_switches": ("configs/sod.toml", ["scene.resolution=100", "time.t_end=0.2", "smoothing.h_mode=adaptive",

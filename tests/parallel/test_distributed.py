@@ -54,13 +54,20 @@ def test_every_field_a_sweep_reads_of_a_neighbour_declares_it():
 
 
 def test_halo_fields_follow_the_compiled_terms():
-    config = load_config(CONFIGS / "kelvin_helmholtz.toml", overrides=["scene.resolution=16"])
+    config = load_config(CONFIGS / "kelvin_helmholtz.toml",
+                         overrides=["scene.resolution=16", "physics.viscosity.switch=balsara"])
     plan = plan_run(config, build_scene(config).initial_conditions)
     lists = halo_fields(plan.layout)
     assert lists["density"] == ("position", "velocity", "mass")
     assert set(lists["forces"]) == {"smoothing_length", "density", "pressure", "sound_speed", "omega",
                                     "velocity_divergence", "velocity_curl"}
-    config = load_config(CONFIGS / "sod.toml")
+    # Cullen-Dehnen reads the previous acceleration of neighbours in the density sweep, alpha in the forces.
+    config = load_config(CONFIGS / "kelvin_helmholtz.toml",
+                         overrides=["scene.resolution=16", "physics.viscosity.switch=cullen_dehnen"])
+    lists = halo_fields(plan_run(config, build_scene(config).initial_conditions).layout)
+    assert lists["density"] == ("position", "velocity", "mass", "previous_acceleration")
+    assert {"alpha", "omega"} <= set(lists["forces"])
+    config = load_config(CONFIGS / "sod.toml", overrides=["smoothing.h_mode=uniform", "physics.viscosity.switch=none"])
     plan = plan_run(config, build_scene(config).initial_conditions)
     assert set(halo_fields(plan.layout)["forces"]) == {"smoothing_length", "density", "pressure", "sound_speed"}
 

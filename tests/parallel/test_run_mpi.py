@@ -23,9 +23,12 @@ from warp_sph import read_run
 from warp_sph.cli import main
 
 FAIL = Path(__file__).resolve().parent / "mpi_fail.py"
-# Kelvin-Helmholtz: RK2, adaptive h, the Balsara switch, periodic 2D; checkpoints at every snapshot.
+# Kelvin-Helmholtz: leapfrog, adaptive h, periodic 2D; checkpoints at every snapshot. The Balsara
+# switch rather than the shipped Cullen-Dehnen: a Cullen-Dehnen run resumed on 2 ranks agrees with
+# the uninterrupted one to ~3e-11, not bit for bit (open; one process is bit for bit,
+# tests/run/test_checkpoint.py), and this module tests the bitwise resume machinery.
 RUN = ["--quiet", "--precision", "float64", "--set", "scene.resolution=24", "--set", "time.t_end=0.04",
-       "--set", "output.interval=0.01"]
+       "--set", "output.interval=0.01", "--set", "physics.viscosity.switch=balsara"]
 FIELDS = ("density", "pressure", "velocity", "entropy", "smoothing_length", "internal_energy")
 
 pytestmark = pytest.mark.skipif(mpiexec() is None, reason="no mpiexec: pip install -e \".[test]\" brings the mpich wheel")

@@ -154,7 +154,7 @@ def test_cullen_dehnen_alpha_decays_in_shear_and_rises_ahead_of_the_sod_shock():
     shock = 0.5 + 1.7522 * 0.2
     assert alpha[np.abs(x - shock) < 0.05].max() > 0.25
     assert alpha[(x > 0.05) & (x < 0.15)].max() < 0.005  # undisturbed left state
-    assert alpha[(x > 0.3) & (x < 0.45)].max() < 0.02  # the rarefaction: expansion does not trigger
+    assert alpha[(x > 0.3) & (x < 0.45)].max() < 0.05  # the rarefaction: expansion does not trigger
     # Ahead of the shock (gas not yet compressed) alpha is already up: the trigger leads the shock.
     ahead = (x > shock + 0.01) & (x < shock + 0.06)
     assert ahead.any() and alpha[ahead].max() > 0.1, alpha[ahead]

@@ -14,7 +14,7 @@ batches when particles approach the cap (see solver.py).
 Viscosity switches need the velocity gradients, estimated in the same pass (Monaghan 1992):
     (div v)_i = -1/rho_i sum_j m_j v_ij . grad_i W_ij,   (curl v)_i = -1/rho_i sum_j m_j v_ij x grad_i W_ij
 The Cullen-Dehnen switch instead sums the matrices of its linearly exact gradients of v and of the
-previous acceleration (viscosity.py) and sets alpha_i and d alpha_i/dt here, from the converged h.
+previous acceleration (viscosity.py) and sets alpha_local,i and d alpha_i/dt here, from the converged h.
 Threads run in hash-grid cell order so that neighbouring threads read neighbouring memory. On
 several processes the grid also holds ghosts (slots >= params.core.owned_count, see state.py):
 they are neighbours j only, and their threads return at once.
@@ -94,6 +94,7 @@ def density_kernel(spec: PhysicsSpec):
         specific_energy: wp.array(dtype=scalar),
         previous_acceleration: wp.array(dtype=vec),
         alpha: wp.array(dtype=scalar),
+        alpha_local: wp.array(dtype=scalar),
         alpha_rate: wp.array(dtype=scalar),
         neighbour_h: wp.array(dtype=scalar),
         h_status: wp.array(dtype=wp.int32),
@@ -223,8 +224,10 @@ def density_kernel(spec: PhysicsSpec):
             velocity_divergence[i] = cd.divergence(grad_v)
             velocity_curl[i] = cd.curl_magnitude(grad_v)
             alpha_loc = cd.local_alpha(params.viscosity, grad_v, grad_a, c, h)
+            # alpha itself is state: the step raises it to alpha_local (integrators.py), so that an
+            # evaluation (also one for output) is a function of the state only.
+            alpha_local[i] = alpha_loc
             alpha_i = wp.clamp(wp.max(alpha[i], alpha_loc), params.viscosity.alpha_min, params.viscosity.alpha)
-            alpha[i] = alpha_i
             alpha_rate[i] = cd.decay_rate(params.viscosity, alpha_i, alpha_loc, c, h)
 
     return compute_density

@@ -52,7 +52,7 @@ def force_kernel(spec: PhysicsSpec):
     adaptive = spec.adaptive_h
     balsara = viscous and spec.viscosity.balsara
     time_dependent = viscous and spec.viscosity.time_dependent_alpha
-    # Cullen-Dehnen sets alpha and its rate in the density sweep and needs this sweep's acceleration.
+    # Cullen-Dehnen: the density sweep sets alpha_local and the rate; a pair uses max(alpha, alpha_local).
     cullen_dehnen = viscous and spec.viscosity.cullen_dehnen
     conductivity = spec.conductivity
     entropy_changes = spec.entropy_changes
@@ -83,7 +83,7 @@ def force_kernel(spec: PhysicsSpec):
         signal_velocity: wp.array(dtype=scalar),
         entropy_rate: wp.array(dtype=scalar),
         alpha_rate: wp.array(dtype=scalar),
-        previous_acceleration: wp.array(dtype=vec),
+        alpha_local: wp.array(dtype=scalar),
         neighbour_h: wp.array(dtype=scalar),
     ):
         i = wp.hash_grid_point_id(grid, wp.tid())
@@ -111,6 +111,8 @@ def force_kernel(spec: PhysicsSpec):
             f_i = balsara_factor(velocity_divergence[i], velocity_curl[i], c_i, h_i)
         if wp.static(time_dependent):
             alpha_i = alpha[i]
+        if wp.static(cullen_dehnen):
+            alpha_i = wp.clamp(wp.max(alpha_i, alpha_local[i]), params.viscosity.alpha_min, params.viscosity.alpha)
         v_sig_max = c_i
         query_radius = params.core.query_radius
         if wp.static(adaptive):
@@ -158,6 +160,9 @@ def force_kernel(spec: PhysicsSpec):
                             alpha_j = zero
                             if wp.static(time_dependent):
                                 alpha_j = alpha[j]
+                            if wp.static(cullen_dehnen):
+                                alpha_j = wp.clamp(wp.max(alpha_j, alpha_local[j]), params.viscosity.alpha_min,
+                                                   params.viscosity.alpha)
                             pi = viscosity_pair(params.viscosity, w, r, half * (h_i + h_j), c_i, c_j, rho_i, rho_j,
                                            alpha_i, alpha_j)
                             if wp.static(balsara):
@@ -174,8 +179,6 @@ def force_kernel(spec: PhysicsSpec):
         if wp.static(entropy_changes):
             gamma = params.core.gamma
             entropy_rate[i] = (gamma - one) / wp.pow(rho_i, gamma - one) * (half * heating + conduction)
-        if wp.static(cullen_dehnen):
-            previous_acceleration[i] = accel
         if wp.static(time_dependent and not cullen_dehnen):
             alpha_rate[i] = alpha_rate_of(params.viscosity, velocity_divergence[i], alpha_i, f_i, c_i, h_i)
 

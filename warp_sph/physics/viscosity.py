@@ -114,9 +114,11 @@ TERM = Term(
     table="physics.viscosity",
     key=lambda table: None if table is None else ViscositySpec(table.model, table.switch),
     fields=(
-        Field("previous_acceleration", "vector", "cullen_dehnen: hydrodynamic acceleration of the last force sweep, "
-              "for d(div v)/dt [length/time^2]", persistent=True, neighbours="density",
+        Field("previous_acceleration", "vector", "cullen_dehnen: the acceleration at the start of the step, for "
+              "d(div v)/dt [length/time^2]", persistent=True, neighbours="density",
               when=lambda key: key.cullen_dehnen),
+        Field("alpha_local", "scalar", "cullen_dehnen: alpha_loc of the trigger; a pair uses max(alpha, alpha_local) "
+              "[1]", neighbours="forces", when=lambda key: key.cullen_dehnen),
         Field("velocity_divergence", "scalar", "viscosity switches: SPH estimate of div v [1/time]",
               neighbours="forces", when=lambda key: key.velocity_gradients),
         Field("velocity_curl", "scalar", "viscosity switches: |curl v| [1/time]",
