@@ -279,7 +279,10 @@ class Integrator:
         self.dt_candidate = wp.full(1, 1.0e300, dtype=wp.float64, device=self.device)
         self._sort_scratch = {}
         self._launched_steps = 0
-        self.derived_fields_current = False
+        self._derived_current = False
+        self.kick_inputs_pending = False
+        """Leapfrog after a step: the next kick reads this step's accelerations and rates, which an
+        evaluation for output must not replace (refresh_derived_fields)."""
         # Graph replay of whole steps: one graph per launch sequence (see _launch). Launch
         # arguments are captured by value, so the graphs belong to one grid generation and one
         # state generation, and are dropped when the solver resizes its grid (new ids and
@@ -289,6 +292,21 @@ class Integrator:
         self._launched_once = set()
         self._graph_generation = None
         self.graph_replays = 0
+
+    @property
+    def derived_fields_current(self) -> bool:
+        """Density, pressure, forces and rates match the state. Setting it (False) from outside
+        says the state itself changed: the next evaluation's results are the kick's inputs."""
+        return self._derived_current
+
+    @derived_fields_current.setter
+    def derived_fields_current(self, value: bool):
+        self._derived_current = bool(value)
+        self.kick_inputs_pending = False
+
+    def invalidate_after_regrid(self):
+        """The neighbour grid changed between steps: derived fields are stale, the kick's inputs are not."""
+        self._derived_current = False
 
     @property
     def _alpha_args(self) -> list:
@@ -349,7 +367,8 @@ class Integrator:
             variant = ("rk2", sort, sort or not self.derived_fields_current)
             current_after = False
         self._launch(variant)
-        self.derived_fields_current = current_after
+        self._derived_current = current_after
+        self.kick_inputs_pending = self.scheme == "leapfrog" and not current_after
 
     def _launch(self, variant):
         if not self.use_graph:
@@ -431,7 +450,7 @@ class Integrator:
         """
         if not self.derived_fields_current:
             keep = []
-            if self.scheme == "leapfrog" and self.solver.halo is None:
+            if self.kick_inputs_pending and self.solver.halo is None:
                 names = ("smoothing_length", "acceleration", "entropy_rate", "alpha_rate", "alpha_local",
                          "signal_velocity")
                 keep = [(array, wp.clone(array)) for array in (getattr(self.state, n, None) for n in names)
@@ -439,4 +458,4 @@ class Integrator:
             self.solver.evaluate(self.state)
             for array, copy in keep:
                 wp.copy(array, copy)
-            self.derived_fields_current = True
+            self._derived_current = True

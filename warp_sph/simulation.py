@@ -206,7 +206,7 @@ class Simulation(Engine):
                 self.integrator.step()
             self._read_clock()
             if self.solver.adapt_grid(self.state):
-                self.integrator.derived_fields_current = False
+                self.integrator.invalidate_after_regrid()
         self.check_finite()
         self._check_time_step(steps_before)
 
@@ -246,7 +246,7 @@ class Simulation(Engine):
                 if self._time_step_healthy():
                     self._save_last_good()
                 if self.solver.adapt_grid(self.state):
-                    self.integrator.derived_fields_current = False
+                    self.integrator.invalidate_after_regrid()
                 if self._steps == steps_before and self._time < t_stop:
                     raise RuntimeError(f"time step collapsed to {self._dt:g} at t = {self._time:g}")
                 final = self._time >= t_end or (max_steps is not None and self._steps >= max_steps)
@@ -466,6 +466,7 @@ class Simulation(Engine):
             "time": self._time, "dt": self._dt, "steps": self._steps,
             "launched_steps": int(self.integrator._launched_steps),
             "derived_fields_current": bool(self.integrator.derived_fields_current),
+            "kick_inputs_pending": bool(self.integrator.kick_inputs_pending),
             "h_cap": float(self.solver.h_cap), "h_cap_hits": int(self.solver.h_cap_hits),
             "h_unconverged": int(self.solver.h_unconverged),
             "scheme": self.integrator.scheme, "fields": list(self.layout.field_names),
@@ -534,6 +535,7 @@ class Simulation(Engine):
                                        device="cpu"))
             self.integrator._launched_steps = int(scalars["launched_steps"])
             self.integrator.derived_fields_current = bool(scalars["derived_fields_current"])
+            self.integrator.kick_inputs_pending = bool(scalars.get("kick_inputs_pending", False))
             if float(scalars["h_cap"]) != self.solver.h_cap:
                 self.solver._resize_grid(float(scalars["h_cap"]))
             self.solver.h_cap_hits = int(scalars["h_cap_hits"])

@@ -90,11 +90,11 @@ def test_walls_holding_gas_against_gravity(tmp_path):
 
 
 def test_sedov_energy_gain_at_the_shipped_cfl_is_flagged(tmp_path):
-    """Sedov 2D gains 0.6 % of its energy in the first interval at time.cfl = 0.25: a warning naming the
+    """Sedov 2D gains 0.2 % of its energy in the first interval at time.cfl = 0.25: a warning naming the
     interval and time.cfl; at 0.1 it keeps 4e-5 and nothing is said."""
     args = ["scene.resolution=32", "time.t_end=0.02", "output.interval=0.02"]
     summary, err = summary_of("sedov_2d", args, tmp_path / "coarse")
-    assert 3e-3 < summary.conservation["total_energy"] < 1e-2
+    assert 1e-3 < summary.conservation["total_energy"] < 1e-2  # 2.1e-3 with the Cullen-Dehnen switch
     assert "warning: total energy changed by +0.00" in err and "between t = 0 and 0.02" in err
     assert "time.cfl = 0.25" in err
     assert [v[0] for v in summary.violations] == ["total_energy"]

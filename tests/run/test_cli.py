@@ -257,7 +257,8 @@ def test_max_steps_ending_on_an_output_time(tmp_path):
     """Here every step ends on an output time, so step 2 reaches t = 0.01 exactly when --max-steps stops
     the run: the final snapshot is the t = 0.01 one, written once, and the run exits 0."""
     out = tmp_path / "run"
-    rc, stdout, stderr = run_cli("run", SOD, "--out", str(out), "--max-steps", "2", *SOD_ARGS)
+    # The seed's scheme: its uniform h makes dt longer than the output interval.
+    rc, stdout, stderr = run_cli("run", SOD, "--out", str(out), "--max-steps", "2", *SOD_ARGS, "--set", "smoothing.h_mode=uniform", "--set", "smoothing.eta=1.2", "--set", "physics.viscosity.switch=none", "--set", "physics.viscosity.alpha=1.0")
     assert rc == 0, stderr
     assert "stopped at --max-steps" in stdout
     times = [t for t, _ in pvd_entries(out)]

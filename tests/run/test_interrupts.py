@@ -70,7 +70,8 @@ def test_signal_writes_a_checkpoint_and_prints_the_resume_command(signum, code, 
     checkpoint = latest_checkpoint(run)
     assert checkpoint is not None and checkpoint.time == meta["time"] and checkpoint.step == meta["steps"]
     assert meta["checkpoint"] == f"checkpoints/{checkpoint.path.name}"
-    assert checkpoint.time > running["time"], "the checkpoint holds the state at the signal, not an older one"
+    # At the signal or later (a signal right after a snapshot finds the run still at its time), never older.
+    assert checkpoint.time >= running["time"], "the checkpoint holds the state at the signal, not an older one"
     # The printed command continues the run (a few steps here).
     argv = shlex.split(command)[2:] + ["--max-steps", str(checkpoint.step + 5), "--quiet"]
     resumed = subprocess.run([sys.executable, "-m", "warp_sph", "run", *argv], cwd=REPO, capture_output=True,

@@ -158,9 +158,14 @@ def test_check_prints_count_memory_time_per_step_and_disk():
     rc, out, err = run_cli("check", str(CONFIGS / "sod.toml"), "--device", "cpu", "--set", "scene.resolution=100")
     assert rc == 0, err
     lines = {line.split()[1]: line for line in out.splitlines() if line.startswith("# ")}
-    assert lines["particles"].split()[-1] == "168"
+    # The count check prints is the number of particles the scene builds.
+    from warp_sph.config import load_config
+    from warp_sph.scenes import build_scene
+    built = build_scene(load_config(CONFIGS / "sod.toml", overrides=["scene.resolution=100"]))
+    count = built.initial_conditions.particle_count
+    assert lines["particles"].split()[-1] == str(count)
     assert re.search(r"# memory +~[\d.]+ KiB on cpu \(particle state .*free: .* on the host", lines["memory"])
-    assert re.search(r"from a timed sample: \d+ steps of 168 particles, [\d.e+]+ particle-steps/s", lines["time"])
+    assert re.search(rf"from a timed sample: \d+ steps of {count} particles, [\d.e+]+ particle-steps/s", lines["time"])
     assert re.search(r"# disk +11 snapshots x [\d.]+ KiB", lines["disk"])
 
 

@@ -20,7 +20,7 @@ CONFIGS = Path(__file__).resolve().parents[2] / "configs"
 CASES = {
     # Sod at resolution 1: one live particle, h = 9.6 spanning the domain.
     "sod_resolution_1": ("sod", ["scene.resolution=1"], "'scene.resolution' = 1: too low",
-                         "use scene.resolution >= 48"),
+                         "use scene.resolution >= 40"),
     "sedov_resolution_1": ("sedov_2d", ["scene.resolution=1"], "'scene.resolution' = 1: must be >= 8",
                            "blast wave does not form"),
     "sedov_3d_resolution_1": ("sedov_3d", ["scene.resolution=1"], "'scene.resolution' = 1: must be >= 8", ""),
@@ -38,7 +38,7 @@ CASES = {
     "rayleigh_taylor_resolution_10": ("rayleigh_taylor", ["scene.resolution=10"],
                                       "'scene.resolution' = 10: must be >= 14", "periodic limit"),
     # No particle has a neighbour: 17851 steps of nothing before.
-    "h_too_small": ("sod", ["smoothing.h=1e-5"], "'smoothing.h' = 1e-05: the smoothing length is too small",
+    "h_too_small": ("sod", ["smoothing.h_mode=uniform", "smoothing.h=1e-5"], "'smoothing.h' = 1e-05: the smoothing length is too small",
                     "no neighbour"),
     "eta_too_small": ("kelvin_helmholtz", ["scene.resolution=16", "smoothing.eta=0.3"],
                       "'smoothing.eta' = 0.3: the smoothing length is too small", ""),
@@ -50,7 +50,7 @@ CASES = {
     "gamma_overflow_float32": ("sod", ["eos.gamma=60", "run.precision=float32"], "'eos.gamma' = 60.0",
                                "run.precision = 'float64'"),
     # h larger than the domain.
-    "h_beyond_the_tube": ("sod", ["smoothing.h=1.0"], "'smoothing.h' = 1.0: too large for scene.domain",
+    "h_beyond_the_tube": ("sod", ["smoothing.h_mode=uniform", "smoothing.h=1.0"], "'smoothing.h' = 1.0: too large for scene.domain",
                           "smoothing.h <= 0.2"),
     "h_beyond_the_periodic_box": ("sedov_2d", ["scene.resolution=16", "smoothing.h_mode=uniform", "smoothing.h=0.4"],
                                   "'smoothing.h' = 0.4: the smoothing length is larger than the domain",
@@ -83,15 +83,16 @@ def test_degenerate_input_exits_2_naming_the_key(case, tmp_path):
 
 def test_the_stated_minimum_builds():
     """Each minimum is the smallest resolution that builds (the one below fails, above)."""
-    for config, overrides in (("sod", ["scene.resolution=48"]), ("sedov_2d", ["scene.resolution=8"]),
+    # Sod's minimum: the right state spans 2.5 h of its own spacing (adaptive h, eta 1.0).
+    for config, overrides in (("sod", ["scene.resolution=40"]), ("sedov_2d", ["scene.resolution=8"]),
                               ("noh_2d", ["scene.resolution=8"]), ("hydrostatic_atmosphere", ["scene.resolution=20"]),
                               ("hydrostatic_atmosphere", ["scene.resolution=8", "scene.dimension=1",
                                                           "physics.gravity.g=[-1.0]"]),
                               ("rayleigh_taylor", ["scene.resolution=14"])):
         scene = build_scene(load_config(CONFIGS / f"{config}.toml", overrides=overrides))
         assert scene.initial_conditions.particle_count > 0
-    with pytest.raises(Exception, match="scene.resolution >= 48"):
-        build_scene(load_config(CONFIGS / "sod.toml", overrides=["scene.resolution=47"]))
+    with pytest.raises(Exception, match="scene.resolution >= 40"):
+        build_scene(load_config(CONFIGS / "sod.toml", overrides=["scene.resolution=39"]))
 
 
 def test_some_lonely_particles_are_a_warning(capsys):

@@ -23,7 +23,8 @@ from ..state import ParticleState
 from .density import density_kernel
 from .forces import force_kernel
 from .gravity.solver import GravitySolver
-from .smoothing_length import AT_CAP, UNCONVERGED, reach_kernel
+from .reach import reach_kernel
+from .smoothing_length import AT_CAP, UNCONVERGED
 from .spec import RunPlan, physics_parameters
 
 H_HEADROOM = 1.3

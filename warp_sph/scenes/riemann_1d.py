@@ -86,6 +86,7 @@ def check_resolution(config) -> None:
     sm = config.smoothing
     spacings = {"left": 1.0 / s.resolution, "right": s.left.density / (s.resolution * s.right.density)}
     extents = {"left": s.x0 - x_min, "right": x_max - s.x0}
+    too_low = []
     for side in ("left", "right"):
         # uniform h comes from the largest spacing; per-particle and adaptive h from the side's own.
         h = sm.h if sm.h is not None else sm.eta * (max(spacings.values()) if sm.h_mode == "uniform"
@@ -99,6 +100,10 @@ def check_resolution(config) -> None:
                 f"{extents[side] / MIN_STATE_LENGTHS:.4g}"))
         # h ~ 1 / resolution: the resolution that brings h down to the state's extent / MIN_STATE_LENGTHS.
         needed = int(np.ceil(s.resolution * MIN_STATE_LENGTHS * h / extents[side] * (1.0 - 1e-12)))
+        too_low.append((needed, side, h))
+    if too_low:
+        # The side that needs the most: one suggestion that satisfies both.
+        needed, side, h = max(too_low)
         raise ConfigError("scene.resolution", s.resolution, (
             f"too low: the {side} state spans {extents[side]:.4g} of scene.domain, less than {MIN_STATE_LENGTHS:g} "
             f"smoothing lengths (h = {h:.4g} with smoothing.eta = {sm.eta:g}; below that h smooths the state "
