@@ -46,15 +46,15 @@ PRESETS: dict[str, dict[str, object]] = {
         "run.precision": "float32", "time.cfl": 0.3, "physics.viscosity.switch": "none",
         "physics.viscosity.alpha": 1.0,
     },
+    # balanced and accurate keep the file's kernel and eta: the scene chose them for its dimension
+    # (M4 at eta 1.0 is best in 1D and noisy in 2D: Gresho L1 0.168 against 0.107 at 48 with 1.2).
     "balanced": {
-        "smoothing.kernel": "cubic_spline", "smoothing.eta": 1.0, "smoothing.h_mode": "adaptive",
-        "run.precision": "float32", "time.cfl": 0.25, "physics.viscosity.switch": "cullen_dehnen",
-        "physics.viscosity.alpha_min": 0.0,
+        "smoothing.h_mode": "adaptive", "run.precision": "float32", "time.cfl": 0.25,
+        "physics.viscosity.switch": "cullen_dehnen", "physics.viscosity.alpha_min": 0.0,
     },
     "accurate": {
-        "smoothing.kernel": "cubic_spline", "smoothing.eta": 1.0, "smoothing.h_mode": "adaptive",
-        "run.precision": "float64", "time.cfl": 0.2, "physics.viscosity.switch": "cullen_dehnen",
-        "physics.viscosity.alpha_min": 0.0,
+        "smoothing.h_mode": "adaptive", "run.precision": "float64", "time.cfl": 0.2,
+        "physics.viscosity.switch": "cullen_dehnen", "physics.viscosity.alpha_min": 0.0,
     },
 }
 

@@ -11,7 +11,8 @@ from warp_sph.schema import ConfigError
 def test_preset_sets_its_keys_over_the_file(name):
     config = load_config(CONFIGS / "kelvin_helmholtz.toml", overrides=[f"preset={name}"])
     expected = PRESETS[name]
-    assert config.smoothing.kernel == expected["smoothing.kernel"]
+    # A preset that names no kernel keeps the file's (the scene chose it for its dimension).
+    assert config.smoothing.kernel == expected.get("smoothing.kernel", "quintic_spline")
     assert config.smoothing.h_mode == expected["smoothing.h_mode"]
     assert config.run.precision == expected["run.precision"]
     assert config.physics.viscosity.switch == expected["physics.viscosity.switch"]
@@ -29,7 +30,7 @@ def test_preset_never_enables_viscosity():
     data = {"scene": {"type": "sedov", "dimension": 2, "resolution": 8}, "time": {"t_end": 0.01}, "preset": "accurate"}
     config = load_config(data)
     assert config.physics.viscosity is None
-    assert config.smoothing.kernel == PRESETS["accurate"]["smoothing.kernel"]
+    assert config.run.precision == PRESETS["accurate"]["run.precision"]
 
 
 def test_unknown_preset_is_a_config_error():
