@@ -47,14 +47,22 @@ def test_morris_monaghan_alpha_decays_in_smooth_flow():
     assert alpha.max() < 0.5 and alpha.min() >= 0.1 - 1e-12, (alpha.min(), alpha.max())
 
 
-def test_morris_monaghan_alpha_rises_at_the_sod_shock():
+SOD_SHOCK = 0.5 + 1.7522 * 0.2
+"""Position of the Sod shock at t = 0.2."""
+
+
+def sod_with_switch(switch: str, alpha_min: float):
+    """Sod at 200 with adaptive h and `switch`, run to t = 0.2: (sim, x, alpha)."""
     sim = Simulation.from_config(CONFIGS / "sod.toml", overrides=[
-        "scene.resolution=200", "smoothing.h_mode=adaptive", "physics.viscosity.switch=morris_monaghan",
-        "physics.viscosity.alpha_min=0.05", "run.device=cpu"])
+        "scene.resolution=200", "smoothing.h_mode=adaptive", f"physics.viscosity.switch={switch}",
+        f"physics.viscosity.alpha_min={alpha_min}", "run.device=cpu"])
     sim.advance_to(0.2)
-    x = sim.get("position")[:, 0]
-    alpha = sim.get("alpha")
-    shock = 0.5 + 1.7522 * 0.2
+    return sim, sim.get("position")[:, 0], sim.get("alpha")
+
+
+def test_morris_monaghan_alpha_rises_at_the_sod_shock():
+    sim, x, alpha = sod_with_switch("morris_monaghan", 0.05)
+    shock = SOD_SHOCK
     near_shock = np.abs(x - shock) < 0.03
     quiet = (x > 0.1) & (x < 0.2)  # undisturbed left state
     assert alpha[near_shock].max() > 0.5
@@ -143,15 +151,10 @@ def test_cullen_dehnen_gradient_is_exact_for_a_linear_flow_on_a_disordered_set(p
 def test_cullen_dehnen_alpha_decays_in_shear_and_rises_ahead_of_the_sod_shock():
     sim = shear_flow("cullen_dehnen")
     sim.advance_to(0.5)
-    assert sim.get("alpha").max() < 0.3  # from 1 at t = 0: exp(-0.5 / tau), tau = h / (0.1 c) ~ 0.39
+    assert sim.get("alpha").max() < 0.3  # it starts at alpha_min = 0.1: the shear must not raise it
     # alpha starts at alpha_min = 0: what it holds at t = 0.2 the trigger put there.
-    sim = Simulation.from_config(CONFIGS / "sod.toml", overrides=[
-        "scene.resolution=200", "smoothing.h_mode=adaptive", "physics.viscosity.switch=cullen_dehnen",
-        "physics.viscosity.alpha_min=0", "run.device=cpu"])
-    sim.advance_to(0.2)
-    x = sim.get("position")[:, 0]
-    alpha = sim.get("alpha")
-    shock = 0.5 + 1.7522 * 0.2
+    _, x, alpha = sod_with_switch("cullen_dehnen", 0)
+    shock = SOD_SHOCK
     assert alpha[np.abs(x - shock) < 0.05].max() > 0.25
     assert alpha[(x > 0.05) & (x < 0.15)].max() < 0.005  # undisturbed left state
     assert alpha[(x > 0.3) & (x < 0.45)].max() < 0.05  # the rarefaction: expansion does not trigger

@@ -84,6 +84,7 @@ class HydroSolver:
                                          device, particle_count)
         self.h_status = wp.zeros(2, dtype=wp.int32, device=device)
         self._h_max_buffer = wp.zeros(1, dtype=wp.float64, device=device)
+        self._h_counts = wp.zeros(H_BINS, dtype=wp.int32, device=device) if spec.adaptive_h else None
         self.h_cap_hits = 0
         self.h_unconverged = 0
 
@@ -183,10 +184,10 @@ class HydroSolver:
 
     def _cells_for(self, state: ParticleState, h_cap: float) -> float:
         """Cells per radius for the current h distribution (neighbors.py: cells_for_h_range)."""
-        counts = wp.zeros(H_BINS, dtype=wp.int32, device=self.device)
+        self._h_counts.zero_()
         wp.launch(_h_histogram_kernel(self.spec.precision), dim=state.particle_count,
-                  inputs=[state.smoothing_length, h_cap], outputs=[counts], device=self.device)
-        counts = counts.numpy().astype(np.float64)
+                  inputs=[state.smoothing_length, h_cap], outputs=[self._h_counts], device=self.device)
+        counts = self._h_counts.numpy().astype(np.float64)
         if self.reduce is not None:
             counts = np.asarray(self.reduce(counts, "sum"), dtype=np.float64)
         centres = h_cap * 2.0 ** (-(np.arange(H_BINS) + 0.5) / 2.0)
