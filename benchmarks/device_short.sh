@@ -11,8 +11,13 @@ SITE=${SITE:-/tmp/site}
 export PYTHONPATH=$SITE:$PWD
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv >> "$LOG" 2>&1
 timeout "${LIMIT_KH:-150}" python3 validation/kh_variants.py --resolution "${KH_RES:-256}" --t-end 1.5 \
-  --variants "${KH_VARIANTS:-cullen_dehnen,cullen_dehnen_balsara,constant_alpha}" --out "$OUT" >> "$LOG" 2>&1 \
+  --variants "${KH_VARIANTS:-shipped,reconstruction,no_reconstruction}" --out "$OUT" >> "$LOG" 2>&1 \
   || echo "kh stopped with status $?" >> "$LOG"
+# The variants at 128^2 (seconds each on a GPU): which ingredient closes the gap to the reference.
+if [ -n "${KH_VARIANTS_128:-}" ]; then
+  timeout "${LIMIT_KH_128:-150}" python3 validation/kh_variants.py --resolution 128 --t-end 1.5 \
+    --variants "$KH_VARIANTS_128" --out "$OUT" >> "$LOG" 2>&1 || echo "kh 128 stopped with status $?" >> "$LOG"
+fi
 timeout "${LIMIT_THROUGHPUT:-60}" python3 benchmarks/throughput.py --out "$OUT" --sizes "${SIZES:-1e5,1e6}" \
   --float64-max 1e6 --adaptive-max 1e6 --baseline-max 1e6 --steps 10 >> "$LOG" 2>&1 \
   || echo "throughput stopped with status $?" >> "$LOG"

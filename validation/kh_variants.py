@@ -20,6 +20,16 @@ VARIANTS = {
     "cullen_dehnen": ["physics.viscosity.switch=cullen_dehnen"],
     "cullen_dehnen_balsara": ["physics.viscosity.switch=cullen_dehnen_balsara"],
     "constant_alpha": ["physics.viscosity.switch=none", "physics.viscosity.alpha=1.0"],
+    "reconstruction": ["physics.viscosity.reconstruction=limited"],
+    "no_reconstruction": ["physics.viscosity.reconstruction=none"],
+    "balsara_reconstruction": ["physics.viscosity.switch=balsara", "physics.viscosity.alpha=1.0",
+                               "physics.viscosity.reconstruction=limited"],
+    "conduction_velocity": ["physics.conductivity.signal=velocity", "physics.conductivity.alpha=1.0"],
+    "float64": ["run.precision=float64"],
+    "eta_1.2": ["smoothing.eta=1.2"],
+    "wendland_c4": ["smoothing.kernel=wendland_c4", "smoothing.eta=1.5"],
+    "wendland_c6": ["smoothing.kernel=wendland_c6", "smoothing.eta=1.8"],
+    "cfl_0.15": ["time.cfl=0.15"],
 }
 
 

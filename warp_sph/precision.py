@@ -31,6 +31,14 @@ def vector_type(dimension: int, precision: str):
     return wp.types.vector(length=dimension, dtype=scalar_type(precision))
 
 
+@functools.cache
+def tensor_type(dimension: int, precision: str):
+    """The d^2-component vector a "tensor" field stores a d x d matrix in (row-major)."""
+    if dimension not in DIMENSIONS:
+        raise ValueError(f"dimension = {dimension!r}: must be 1, 2 or 3")
+    return wp.types.vector(length=dimension * dimension, dtype=scalar_type(precision))
+
+
 def grid_vector_type(precision: str):
     """The 3-component vector type wp.HashGrid stores its points in."""
     return wp.vec3f if precision == "float32" else wp.vec3d

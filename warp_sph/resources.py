@@ -194,7 +194,7 @@ class MemoryEstimate:
 
 
 def _field_bytes(kind: str, dimension: int, scalar: int) -> int:
-    return {"vector": scalar * dimension, "scalar": scalar, "int": 4}[kind]
+    return {"vector": scalar * dimension, "scalar": scalar, "int": 4, "tensor": scalar * dimension ** 2}[kind]
 
 
 def _grid_cells(sample_initial, radius: float, cells_per_radius: int) -> int:

@@ -511,7 +511,7 @@ class Simulation(Engine):
             kind = self.layout.field(name).kind
             values = np.asarray(arrays[f"state/{name}"])
             dtype = np.dtype(np.int32 if kind == "int" else numpy_dtype(self.config.run.precision))
-            shape = (n, d) if kind == "vector" else (n,)
+            shape = {"vector": (n, d), "tensor": (n, d * d)}.get(kind, (n,))
             if values.dtype != dtype or values.shape != shape:
                 raise ValueError(f"checkpoint field {name}: {values.dtype} {values.shape}, expected {dtype} {shape}")
         with wp.ScopedDevice(self.device):

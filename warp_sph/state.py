@@ -16,7 +16,7 @@ import numpy as np
 import warp as wp
 
 from .physics.terms import Field
-from .precision import numpy_dtype, scalar_type, vector_type
+from .precision import numpy_dtype, scalar_type, tensor_type, vector_type
 
 CORE_FIELDS = (
     Field("position", "vector", "position [length]", persistent=True, rk2_start=True, neighbours="density"),
@@ -76,7 +76,8 @@ class StateLayout:
 
     def bytes_per_particle(self) -> int:
         scalar = 4 if self.precision == "float32" else 8
-        sizes = {"vector": scalar * self.dimension, "scalar": scalar, "int": 4}
+        sizes = {"vector": scalar * self.dimension, "scalar": scalar, "int": 4,
+                 "tensor": scalar * self.dimension ** 2}
         return sum(sizes[f.kind] for f in self.fields if f.saved)
 
 
@@ -108,8 +109,9 @@ class ParticleState:
     def _allocate(self, capacity: int) -> None:
         vec = vector_type(self.layout.dimension, self.layout.precision)
         scalar = scalar_type(self.layout.precision)
+        tensor = tensor_type(self.layout.dimension, self.layout.precision)
         for field in self.layout.fields:
-            dtype = {"vector": vec, "scalar": scalar, "int": wp.int32}[field.kind]
+            dtype = {"vector": vec, "scalar": scalar, "int": wp.int32, "tensor": tensor}[field.kind]
             setattr(self, field.name, wp.zeros(capacity, dtype=dtype, device=self.device))
 
     @property
@@ -151,14 +153,15 @@ class ParticleState:
         return {f.name: getattr(self, f.name) for f in self.layout.fields}
 
     def set_field(self, name: str, values) -> None:
-        """Write the owned particles' values: (owned_count,) or (owned_count, d)."""
+        """Write the owned particles' values: (owned_count,), (owned_count, d) or, a tensor, (owned_count, d^2)."""
         kind = self.layout.field(name).kind
         array = getattr(self, name)
         if kind == "int":
             data = np.asarray(values, dtype=np.int32)
         else:
             data = np.asarray(values, dtype=numpy_dtype(self.layout.precision))
-        expected = (self.owned_count, self.layout.dimension) if kind == "vector" else (self.owned_count,)
+        d = self.layout.dimension
+        expected = {"vector": (self.owned_count, d), "tensor": (self.owned_count, d * d)}.get(kind, (self.owned_count,))
         if kind == "vector" and data.ndim == 1 and self.layout.dimension == 1:
             data = data.reshape(-1, 1)
         if data.shape != expected:

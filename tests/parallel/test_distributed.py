@@ -67,6 +67,13 @@ def test_halo_fields_follow_the_compiled_terms():
     lists = halo_fields(plan_run(config, build_scene(config).initial_conditions).layout)
     assert lists["density"] == ("position", "velocity", "mass", "previous_acceleration")
     assert {"alpha", "omega"} <= set(lists["forces"])
+    # The reconstruction reads the neighbours' velocity gradient (a tensor field) in the forces.
+    config = load_config(CONFIGS / "kelvin_helmholtz.toml",
+                         overrides=["scene.resolution=16", "physics.viscosity.reconstruction=limited"])
+    assert "velocity_gradient" in halo_fields(plan_run(config, build_scene(config).initial_conditions).layout)["forces"]
+    config = load_config(CONFIGS / "kelvin_helmholtz.toml",
+                         overrides=["scene.resolution=16", "physics.viscosity.reconstruction=none"])
+    assert "velocity_gradient" not in halo_fields(plan_run(config, build_scene(config).initial_conditions).layout)["forces"]
     config = load_config(CONFIGS / "sod.toml", overrides=["smoothing.h_mode=uniform", "physics.viscosity.switch=none"])
     plan = plan_run(config, build_scene(config).initial_conditions)
     assert set(halo_fields(plan.layout)["forces"]) == {"smoothing_length", "density", "pressure", "sound_speed"}

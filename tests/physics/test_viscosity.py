@@ -1,4 +1,4 @@
-"""Viscosity switches: Balsara's limiter and the Morris-Monaghan time-dependent alpha."""
+"""Viscosity switches (Balsara, Morris-Monaghan, Cullen-Dehnen) and the limited reconstruction."""
 
 import numpy as np
 import pytest
@@ -7,7 +7,7 @@ from conftest import CONFIGS
 from warp_sph import Simulation, ViscosityConfig
 
 
-def shear_flow(switch: str | None, n: int = 24):
+def shear_flow(switch: str | None, n: int = 24, reconstruction: str = "none"):
     """A periodic shear layer v_x = 0.1 sin(2 pi y): divergence-free, so a shear limiter should act."""
     dx = 1.0 / n
     axis = (np.arange(n) + 0.5) * dx
@@ -17,7 +17,8 @@ def shear_flow(switch: str | None, n: int = 24):
     return Simulation.from_arrays(
         x, v, np.full(len(x), dx * dx), np.ones(len(x)), 1.2 * dx, box_lower=[0, 0], box_upper=[1, 1],
         periodic=[True, True], gamma=5 / 3,
-        viscosity=None if switch is None else ViscosityConfig(model="signal_velocity", alpha=1.0, beta=3.0, switch=switch),
+        viscosity=None if switch is None else ViscosityConfig(model="signal_velocity", alpha=1.0, beta=3.0, switch=switch,
+                                                              reconstruction=reconstruction),
         integrator="rk2", precision="float64", device="cpu",
     )
 
@@ -167,3 +168,60 @@ def test_cullen_dehnen_previous_acceleration_only_with_that_switch():
     assert shear_flow("morris_monaghan", n=8).state.previous_acceleration is None
     sim = shear_flow("cullen_dehnen", n=8)
     assert sim.state.previous_acceleration is not None and sim.state.alpha is not None
+
+
+def linear_flow_entropy_rate(reconstruction: str):
+    """dA/dt in the interior of a jittered set in the compressive linear flow v = G x (constant alpha)."""
+    rng = np.random.default_rng(3)
+    n = 20
+    dx = 1.0 / n
+    axis = (np.arange(n) + 0.5) * dx
+    x = np.stack(np.meshgrid(axis, axis, indexing="ij"), axis=-1).reshape(-1, 2)
+    x += rng.uniform(-0.2, 0.2, x.shape) * dx
+    gradient = np.array([[-0.5, 0.3], [0.1, -0.4]])
+    sim = Simulation.from_arrays(
+        x, x @ gradient.T, np.full(len(x), dx * dx), np.ones(len(x)), 1.3 * dx, box_lower=[-0.5, -0.5],
+        box_upper=[1.5, 1.5], periodic=[False, False], gamma=5 / 3,
+        viscosity=ViscosityConfig(alpha=1.0, reconstruction=reconstruction), precision="float64", device="cpu")
+    ids = np.argsort(sim.get("particle_id"))
+    interior = np.all((x > 0.25) & (x < 0.75), axis=1)
+    return sim, sim.get("entropy_rate")[ids][interior], gradient, ids, interior
+
+
+def test_reconstruction_removes_the_viscosity_of_a_linear_flow():
+    _, plain, _, _, _ = linear_flow_entropy_rate("none")
+    sim, reconstructed, gradient, ids, interior = linear_flow_entropy_rate("limited")
+    # The stored gradient is the linearly exact one, so v_i* = v_j* for every pair but close ones
+    # (Rosswog's damping keeps some viscosity between particles closer than the mean spacing).
+    np.testing.assert_allclose(sim.get("velocity_gradient")[ids][interior], np.tile(gradient.ravel(), (interior.sum(), 1)),
+                               atol=1e-10)
+    assert plain.min() > 0
+    assert reconstructed.min() >= 0  # viscosity only heats
+    assert reconstructed.mean() < 0.05 * plain.mean(), (reconstructed.mean(), plain.mean())
+
+
+def test_reconstruction_keeps_the_shock_and_removes_shear_dissipation():
+    # The limiter gives full viscosity across the Sod shock: the same accuracy as without it.
+    errors = {}
+    for reconstruction in ("none", "limited"):
+        sim = Simulation.from_config(CONFIGS / "sod.toml", overrides=[
+            "scene.resolution=200", f"physics.viscosity.reconstruction={reconstruction}", "run.device=cpu"])
+        a0 = sim.get("entropy").copy()
+        ids0 = np.argsort(sim.get("particle_id"))
+        sim.advance_to(0.2)
+        x = sim.get("position")[:, 0]
+        rho_exact, _, _ = sim.scene.exact_solution.sample(x, 0.2)
+        window = (x >= 0.1) & (x <= 0.9)
+        errors[reconstruction] = np.mean(np.abs(sim.get("density")[window] - rho_exact[window]))
+        ids = np.argsort(sim.get("particle_id"))
+        assert np.all(sim.get("entropy")[ids] >= a0[ids0] * (1 - 1e-12))  # the second law, pair by pair
+        # The post-shock entropy: A = P / rho^gamma of the exact state behind the shock.
+        behind = (x > 0.72) & (x < SOD_SHOCK - 0.03)
+        exact_a = 0.30313 / 0.26557 ** 1.4
+        assert abs(np.median(sim.get("entropy")[behind]) / exact_a - 1) < 0.03
+    assert errors["limited"] < 1.1 * errors["none"], errors
+    # A smooth shear layer: constant alpha dissipates; the reconstruction leaves little of it.
+    inviscid = kinetic_energy_loss(shear_flow(None))
+    plain = kinetic_energy_loss(shear_flow("none")) - inviscid
+    reconstructed = kinetic_energy_loss(shear_flow("none", reconstruction="limited")) - inviscid
+    assert abs(reconstructed) < 0.2 * plain, (plain, reconstructed)

@@ -198,6 +198,29 @@ def test_rayleigh_taylor_light_over_heavy_does_not_grow():
     assert np.max(amplitudes[1:]) < 1.05 * amplitudes[0]
 
 
+def test_conductivity_with_the_velocity_signal_leaves_stratified_gas_in_equilibrium():
+    """The stable interface (light over heavy) with artificial conductivity, to t = 0.5: the pressure
+    signal sqrt(|dP| / rho) conducts heat down the hydrostatic pressure gradient across the
+    interface's temperature jump (measured: max |dA/A| 0.094, max |v| 0.0243 against 0.0164 without
+    conduction); the velocity signal |v_ij . r_hat| acts only through the wave's motion (0.013, 0.0164)."""
+    def run(signal):
+        config = rt_config(pressure=1.0, seed="eigenmode", refinements=20, density_bottom=2.0, density_top=1.0,
+                           resolution=24)
+        if signal is not None:
+            config["physics"]["conductivity"] = {"alpha": 1.0, "signal": signal}
+        sim = Simulation.from_config(config)
+        a0 = sim.get("entropy")[np.argsort(sim.get("particle_id"))]
+        sim.advance_to(0.5)
+        a = sim.get("entropy")[np.argsort(sim.get("particle_id"))]
+        return np.max(np.abs(a / a0 - 1)), np.max(np.linalg.norm(sim.get("velocity"), axis=1))
+
+    _, v_none = run(None)
+    da_pressure, v_pressure = run("pressure")
+    da_velocity, v_velocity = run("velocity")
+    assert v_velocity < 1.03 * v_none < v_pressure / 1.3, (v_none, v_velocity, v_pressure)
+    assert da_velocity < 0.3 * da_pressure, (da_velocity, da_pressure)
+
+
 # ------------------------------------------------------------------------------------- analysis
 def test_linear_growth_rate_limits():
     k, g = 4.0 * math.pi, 0.5

@@ -14,7 +14,8 @@ batches when particles approach the cap (see solver.py).
 Viscosity switches need the velocity gradients, estimated in the same pass (Monaghan 1992):
     (div v)_i = -1/rho_i sum_j m_j v_ij . grad_i W_ij,   (curl v)_i = -1/rho_i sum_j m_j v_ij x grad_i W_ij
 The Cullen-Dehnen switch instead sums the matrices of its linearly exact gradients of v and of the
-previous acceleration (viscosity.py) and sets alpha_local,i and d alpha_i/dt here, from the converged h.
+previous acceleration (viscosity.py) and sets alpha_local,i and d alpha_i/dt here, from the converged h;
+the viscosity's reconstruction stores the same gradient of v for the force sweep.
 Threads run in hash-grid cell order so that neighbouring threads read neighbouring memory. On
 several processes the grid also holds ghosts (slots >= params.core.owned_count, see state.py):
 they are neighbours j only, and their threads return at once.
@@ -33,7 +34,7 @@ from ..space import space_functions
 from .conductivity import conductivity_functions
 from .eos import eos_functions
 from .smoothing_length import AT_CAP, UNCONVERGED, eta_power_function
-from .viscosity import cullen_dehnen_functions
+from .viscosity import cullen_dehnen_functions, reconstruction_functions
 from .spec import PhysicsSpec, physics_parameters_type
 
 
@@ -53,11 +54,16 @@ def density_kernel(spec: PhysicsSpec):
     dim = scalar(spec.dimension)
     adaptive = spec.adaptive_h
     cullen_dehnen = spec.viscosity is not None and spec.viscosity.cullen_dehnen
-    # The standard SPH estimates of div v and |curl v|; Cullen-Dehnen has its own, better ones.
-    gradients = spec.velocity_gradients and not cullen_dehnen
-    cd = cullen_dehnen_functions(spec.dimension, spec.precision) if cullen_dehnen else None
-    matrix = cd.matrix if cullen_dehnen else wp.types.matrix(shape=(1, 1), dtype=scalar)  # unused placeholder
-    conductivity = spec.conductivity
+    reconstruction = spec.viscosity is not None and spec.viscosity.reconstruction
+    # The linearly exact velocity gradient (Cullen-Dehnen's trigger, the reconstruction's slopes).
+    corrected = cullen_dehnen or reconstruction
+    # The standard SPH estimates of div v and |curl v|, unless the corrected gradient gives them.
+    gradients = spec.velocity_gradients and not corrected
+    cd = cullen_dehnen_functions(spec.dimension, spec.precision) if corrected else None
+    flatten = reconstruction_functions(spec.dimension, spec.precision).flatten if reconstruction else None
+    matrix = cd.matrix if corrected else wp.types.matrix(shape=(1, 1), dtype=scalar)  # unused placeholder
+    tensor = wp.types.vector(length=spec.dimension * spec.dimension, dtype=scalar)
+    conductivity = spec.conductivity is not None
     grad3 = wp.types.vector(3, scalar)
     dimension = spec.dimension
     eos_pressure, eos_sound_speed = eos_functions(spec.precision)
@@ -96,6 +102,7 @@ def density_kernel(spec: PhysicsSpec):
         alpha: wp.array(dtype=scalar),
         alpha_local: wp.array(dtype=scalar),
         alpha_rate: wp.array(dtype=scalar),
+        velocity_gradient: wp.array(dtype=tensor),
         neighbour_h: wp.array(dtype=scalar),
         h_status: wp.array(dtype=wp.int32),
     ):
@@ -104,7 +111,7 @@ def density_kernel(spec: PhysicsSpec):
             return  # a ghost: its owner computes it
         x_i = position[i]
         v_i = vec()
-        if wp.static(gradients or cullen_dehnen):
+        if wp.static(gradients or corrected):
             v_i = velocity[i]
         a_i = vec()
         if wp.static(cullen_dehnen):
@@ -130,7 +137,7 @@ def density_kernel(spec: PhysicsSpec):
                 drho_dh = zero
                 div_sum = zero
                 curl_sum = grad3(zero, zero, zero)
-                if wp.static(cullen_dehnen):
+                if wp.static(corrected):
                     c_sum = matrix()
                     dv_sum = matrix()
                     da_sum = matrix()
@@ -151,12 +158,13 @@ def density_kernel(spec: PhysicsSpec):
                                 scale = mass[j] * dw / r
                                 div_sum += scale * wp.dot(v_ij, d)
                                 curl_sum += scale * curl_term(v_ij, d)
-                        if wp.static(cullen_dehnen):
+                        if wp.static(corrected):
                             if r > zero:
                                 grad_w = d * (mass[j] * dw / r)
                                 c_sum += wp.outer(-d, grad_w)
                                 dv_sum += wp.outer(velocity[j] - v_i, grad_w)
-                                da_sum += wp.outer(previous_acceleration[j] - a_i, grad_w)
+                                if wp.static(cullen_dehnen):
+                                    da_sum += wp.outer(previous_acceleration[j] - a_i, grad_w)
                 target = m_i * eta_power(params.adaptive_h.eta / h)
                 mismatch = rho - target
                 if wp.abs(mismatch) <= params.adaptive_h.tolerance * target:
@@ -202,12 +210,13 @@ def density_kernel(spec: PhysicsSpec):
                             scale = mass[j] * kernel_derivative(r, h) / r
                             div_sum += scale * wp.dot(v_ij, d)
                             curl_sum += scale * curl_term(v_ij, d)
-                    if wp.static(cullen_dehnen):
+                    if wp.static(corrected):
                         if r > zero:
                             grad_w = d * (mass[j] * kernel_derivative(r, h) / r)
                             c_sum += wp.outer(-d, grad_w)
                             dv_sum += wp.outer(velocity[j] - v_i, grad_w)
-                            da_sum += wp.outer(previous_acceleration[j] - a_i, grad_w)
+                            if wp.static(cullen_dehnen):
+                                da_sum += wp.outer(previous_acceleration[j] - a_i, grad_w)
         if wp.static(gradients):
             velocity_divergence[i] = -div_sum / rho
             velocity_curl[i] = wp.length(curl_sum) / rho
@@ -218,11 +227,15 @@ def density_kernel(spec: PhysicsSpec):
             specific_energy[i] = specific_energy_of(p, rho, params.core.gamma)
         c = eos_sound_speed(p, rho, params.core.gamma)
         sound_speed[i] = c
-        if wp.static(cullen_dehnen):
+        if wp.static(corrected):
             grad_v = cd.gradient(c_sum, dv_sum, rho)
+            if wp.static(reconstruction):
+                velocity_gradient[i] = flatten(grad_v)
+            if wp.static(spec.velocity_gradients):
+                velocity_divergence[i] = cd.divergence(grad_v)
+                velocity_curl[i] = cd.curl_magnitude(grad_v)
+        if wp.static(cullen_dehnen):
             grad_a = cd.gradient(c_sum, da_sum, rho)
-            velocity_divergence[i] = cd.divergence(grad_v)
-            velocity_curl[i] = cd.curl_magnitude(grad_v)
             alpha_loc = cd.local_alpha(params.viscosity, grad_v, grad_a, c, h)
             # alpha itself is state: the step raises it to alpha_local (integrators.py), so that an
             # evaluation (also one for output) is a function of the state only.

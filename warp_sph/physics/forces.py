@@ -12,7 +12,7 @@ so the pairwise forces stay antisymmetric (momentum exact) and dE/dt = 0 without
 The signal velocity v_sig,i = max_j (c_i + c_j min(1, h_i / h_j) - 3 min(w_ij, 0)) (Monaghan 1997, with
 the sparser neighbour's sound speed weighted by the h ratio) sets the time step. With adaptive h and
 the solver's local reach each particle queries its own radius (smoothing_length.py: neighbour_h).
-Artificial viscosity and its switches (viscosity.py) and artificial conductivity (conductivity.py)
+Artificial viscosity, its switches and its reconstruction (viscosity.py) and artificial conductivity (conductivity.py)
 are compiled in only when enabled; their pair terms are the wp.funcs of their modules. With
 adaptive h the pressure terms carry the grad-h factors: P_i / (Omega_i rho_i^2) (Springel &
 Hernquist 2002; Price 2012), which keeps energy conservation exact in the time-continuous limit.
@@ -31,7 +31,7 @@ from ..smoothing import get_smoothing_kernel
 from ..space import space_functions
 from .conductivity import conductivity_functions
 from .spec import PhysicsSpec, physics_parameters_type
-from .viscosity import viscosity_functions
+from .viscosity import reconstruction_functions, viscosity_functions
 
 
 @functools.cache
@@ -54,14 +54,19 @@ def force_kernel(spec: PhysicsSpec):
     time_dependent = viscous and spec.viscosity.time_dependent_alpha
     # Cullen-Dehnen: the density sweep sets alpha_local and the rate; a pair uses max(alpha, alpha_local).
     cullen_dehnen = viscous and spec.viscosity.cullen_dehnen
-    conductivity = spec.conductivity
+    conductivity = spec.conductivity is not None
     entropy_changes = spec.entropy_changes
     single_h = spec.single_h
     viscosity = viscosity_functions(spec.viscosity, spec.precision) if viscous else None
     viscosity_pair = viscosity.pair if viscous else None
     balsara_factor = viscosity.balsara_factor if viscous else None
     alpha_rate_of = viscosity.alpha_rate if viscous else None
-    conduction_pair = conductivity_functions(spec.precision)[1] if conductivity else None
+    conduction_pair = conductivity_functions(spec.precision, spec.conductivity.signal)[1] if conductivity else None
+    reconstruction = viscous and spec.viscosity.reconstruction
+    reconstructed_approach = reconstruction_functions(spec.dimension, spec.precision).approach \
+        if reconstruction else None
+    tensor = wp.types.vector(length=spec.dimension * spec.dimension, dtype=scalar)
+    inverse_dim = scalar(1.0 / spec.dimension)
 
     @wp.kernel(module="unique", enable_backward=False)
     def compute_forces(
@@ -84,6 +89,7 @@ def force_kernel(spec: PhysicsSpec):
         entropy_rate: wp.array(dtype=scalar),
         alpha_rate: wp.array(dtype=scalar),
         alpha_local: wp.array(dtype=scalar),
+        velocity_gradient: wp.array(dtype=tensor),
         neighbour_h: wp.array(dtype=scalar),
     ):
         i = wp.hash_grid_point_id(grid, wp.tid())
@@ -114,6 +120,11 @@ def force_kernel(spec: PhysicsSpec):
         if wp.static(cullen_dehnen):
             alpha_i = wp.clamp(wp.max(alpha_i, alpha_local[i]), params.viscosity.alpha_min, params.viscosity.alpha)
         v_sig_max = c_i
+        grad_v_i = tensor()
+        spacing_i = zero
+        if wp.static(reconstruction):
+            grad_v_i = velocity_gradient[i]
+            spacing_i = wp.pow(mass[i] / rho_i, inverse_dim)
         query_radius = params.core.query_radius
         if wp.static(adaptive):
             if params.core.local_reach != 0:
@@ -154,8 +165,13 @@ def force_kernel(spec: PhysicsSpec):
                     if wp.static(not single_h):
                         c_j_signal = c_j * wp.min(one, h_i / h_j)
                     v_sig_max = wp.max(v_sig_max, c_i + c_j_signal - three * approaching)
-                    if wp.static(viscous):
+                    w_pair = w
+                    if wp.static(reconstruction):
                         if w < zero:
+                            w_pair = wp.min(zero, reconstructed_approach(grad_v_i, velocity_gradient[j],
+                                                                         v_i - velocity[j], d, r, h_i, h_j, spacing_i))
+                    if wp.static(viscous):
+                        if w_pair < zero:
                             dw_mean = half * (dw_i + dw_j)
                             alpha_j = zero
                             if wp.static(time_dependent):
@@ -163,8 +179,8 @@ def force_kernel(spec: PhysicsSpec):
                             if wp.static(cullen_dehnen):
                                 alpha_j = wp.clamp(wp.max(alpha_j, alpha_local[j]), params.viscosity.alpha_min,
                                                    params.viscosity.alpha)
-                            pi = viscosity_pair(params.viscosity, w, r, half * (h_i + h_j), c_i, c_j, rho_i, rho_j,
-                                           alpha_i, alpha_j)
+                            pi = viscosity_pair(params.viscosity, w_pair, r, half * (h_i + h_j), c_i, c_j, rho_i,
+                                                rho_j, alpha_i, alpha_j)
                             if wp.static(balsara):
                                 f_j = balsara_factor(velocity_divergence[j], velocity_curl[j], c_j, h_j)
                                 pi = pi * half * (f_i + f_j)
@@ -172,7 +188,7 @@ def force_kernel(spec: PhysicsSpec):
                             heating += m_j * pi * w * dw_mean
                     if wp.static(conductivity):
                         conduction += conduction_pair(params.conductivity, m_j, pressure[i], pressure[j], rho_i,
-                                                      rho_j, u_i, specific_energy[j], dw_i, dw_j)
+                                                      rho_j, u_i, specific_energy[j], dw_i, dw_j, w)
                     accel -= (m_j * scale) * unit
         acceleration[i] = accel
         signal_velocity[i] = v_sig_max

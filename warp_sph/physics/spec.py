@@ -25,6 +25,7 @@ from . import conductivity, smoothing_length, viscosity
 from .gravity import shared as gravity
 from .gravity.shared import GravitySpec
 from .terms import table_of
+from .conductivity import ConductivitySpec
 from .viscosity import ViscositySpec
 
 TERMS = (smoothing_length.TERM, conductivity.TERM, viscosity.TERM, gravity.TERM)
@@ -48,8 +49,8 @@ class PhysicsSpec:
     one kernel gradient per pair instead of two."""
     adaptive_h: bool = False
     """smoothing_length.TERM: solve h with the density, add the grad-h terms Omega_i."""
-    conductivity: bool = False
-    """conductivity.TERM: artificial conductivity of thermal energy (Price 2008), through the entropy."""
+    conductivity: ConductivitySpec | None = None
+    """conductivity.TERM: artificial conductivity of thermal energy (its signal velocity), or None."""
     viscosity: ViscositySpec | None = None
     """viscosity.TERM: model and switch, or None."""
     gravity: GravitySpec | None = None

@@ -23,7 +23,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
-FIELD_KINDS = ("vector", "scalar", "int")
+FIELD_KINDS = ("vector", "scalar", "int", "tensor")
 
 SWEEPS = ("density", "forces")
 """The neighbour sweeps of one evaluation, in the order they run (physics/solver.py: HydroSolver.evaluate)."""
@@ -31,7 +31,8 @@ SWEEPS = ("density", "forces")
 
 @dataclass(frozen=True)
 class Field:
-    """A per-particle array of the state: `kind` "vector" (d components), "scalar" or "int"."""
+    """A per-particle array of the state: `kind` "vector" (d components), "scalar", "int" or "tensor"
+    (d x d, row-major in a d^2-component vector: the halo records and checkpoints handle vectors)."""
 
     name: str
     kind: str

@@ -17,6 +17,17 @@ Switches (`switch`, compiled in only when chosen; they need the velocity gradien
   term scales with alpha_ij / alpha_max; morris_monaghan_balsara multiplies the source by f_i.
   The integrator keeps alpha_i within [alpha_min, alpha_max].
 
+Reconstruction (`reconstruction = "limited"`; Frontiere, Raskin & Owen 2017, J. Comput. Phys. 332, 160;
+Rosswog 2020, ApJ 898, 60): the pair's velocities are extrapolated to the pair midpoint with the
+matrix-corrected gradients of sweep 1 before Pi_ij sees them,
+    v_i* = v_i - Phi_ij/2 (grad v)_i r_ij,   v_j* = v_j + Phi_ij/2 (grad v)_j r_ij,
+    Phi_ij = max(0, min(1, 4 q / (1 + q)^2)),   q = (r_ij . (grad v)_i r_ij) / (r_ij . (grad v)_j r_ij)
+(a van Leer limiter: Phi = 1 where both gradients agree, 0 across a jump), damped for close pairs
+by exp(-((eta_ij - eta_crit)/0.2)^2) when eta_ij = r_ij / max(h_i, h_j) < eta_crit = (mean spacing) / h,
+as in Rosswog (2020). In a linear velocity field v_i* = v_j*: no viscosity in smooth flow (a shear
+layer, a vortex), full viscosity in a shock. Pi_ij acts where both the pair and the reconstructed
+pair approach, so the entropy it generates (with the actual v_ij) stays >= 0.
+
 This module owns the `[physics.viscosity]` table, the compile key, the runtime parameters, the
 per-particle fields of the switches and the wp.funcs that forces.py calls under `wp.static`.
 """
@@ -32,6 +43,7 @@ from ..schema import Table, at_least, option, positive
 from .terms import Field, Term
 
 VISCOSITY_MODELS = ("monaghan_gingold", "signal_velocity")
+RECONSTRUCTIONS = ("none", "limited")
 VISCOSITY_SWITCHES = ("none", "balsara", "morris_monaghan", "morris_monaghan_balsara", "cullen_dehnen",
                       "cullen_dehnen_balsara")
 
@@ -53,6 +65,10 @@ class ViscosityConfig(Table):
                               check=at_least(0.0))
     decay: float = option(0.1, "morris_monaghan, cullen_dehnen: alpha decays on the time scale h / (decay c)",
                           check=positive)
+    reconstruction: str = option("none", "limited: the pair velocities are extrapolated to the pair midpoint "
+                                 "with slope-limited, linearly exact gradients before Pi_ij sees them "
+                                 "(Frontiere et al. 2017; Rosswog 2020): no viscosity in smooth flow",
+                                 choices=RECONSTRUCTIONS)
 
 
 @dataclass(frozen=True)
@@ -61,6 +77,7 @@ class ViscositySpec:
 
     model: str
     switch: str = "none"
+    reconstruction: bool = False
 
     @property
     def balsara(self) -> bool:
@@ -74,6 +91,11 @@ class ViscositySpec:
     @property
     def time_dependent_alpha(self) -> bool:
         return self.switch.startswith("morris_monaghan") or self.cullen_dehnen
+
+    @property
+    def corrected_gradients(self) -> bool:
+        """The density sweep sums the matrices of the linearly exact velocity gradient."""
+        return self.cullen_dehnen or self.reconstruction
 
     @property
     def velocity_gradients(self) -> bool:
@@ -106,14 +128,19 @@ def _labels(key: ViscositySpec) -> list[str]:
     labels = [f"viscosity:{key.model}", "viscous_entropy_rate"]
     if key.switch != "none":
         labels.append(f"viscosity_switch:{key.switch}")
+    if key.reconstruction:
+        labels.append("viscosity_reconstruction:limited")
     return labels
 
 
 TERM = Term(
     name="viscosity",
     table="physics.viscosity",
-    key=lambda table: None if table is None else ViscositySpec(table.model, table.switch),
+    key=lambda table: None if table is None else ViscositySpec(table.model, table.switch,
+                                                               table.reconstruction == "limited"),
     fields=(
+        Field("velocity_gradient", "tensor", "reconstruction: the linearly exact d v_k / d x_l, row-major [1/time]",
+              saved=False, neighbours="forces", when=lambda key: key.reconstruction),
         Field("previous_acceleration", "vector", "cullen_dehnen: the acceleration at the start of the step, for "
               "d(div v)/dt [length/time^2]", persistent=True, neighbours="density",
               when=lambda key: key.cullen_dehnen),
@@ -282,3 +309,56 @@ def cullen_dehnen_functions(dimension: int, precision: str) -> SimpleNamespace:
 
     return SimpleNamespace(matrix=matrix, gradient=gradient, divergence=divergence, curl_magnitude=curl_magnitude,
                            local_alpha=local_alpha, decay_rate=decay_rate)
+
+
+@functools.cache
+def reconstruction_functions(dimension: int, precision: str) -> SimpleNamespace:
+    """The wp.funcs of the limited reconstruction: flatten(G) -> the tensor field's vector, and
+    approach(G_i, G_j, v_ij, d, r, h_i, h_j, spacing_i) -> the reconstructed v_ij* . d / r."""
+    scalar = scalar_type(precision)
+    vec = wp.types.vector(length=dimension, dtype=scalar)
+    flat = wp.types.vector(length=dimension * dimension, dtype=scalar)
+    matrix = wp.types.matrix(shape=(dimension, dimension), dtype=scalar)
+    zero = scalar(0.0)
+    one = scalar(1.0)
+    half = scalar(0.5)
+    four = scalar(4.0)
+    width = scalar(0.2)
+
+    @wp.func
+    def flatten(g: matrix):
+        out = flat()
+        for k in range(wp.static(dimension)):
+            for l in range(wp.static(dimension)):
+                out[k * wp.static(dimension) + l] = g[k, l]
+        return out
+
+    @wp.func
+    def apply(g: flat, d: vec):
+        out = vec()
+        for k in range(wp.static(dimension)):
+            s = zero
+            for l in range(wp.static(dimension)):
+                s += g[k * wp.static(dimension) + l] * d[l]
+            out[k] = s
+        return out
+
+    @wp.func
+    def approach(g_i: flat, g_j: flat, v_ij: vec, d: vec, r: scalar, h_i: scalar, h_j: scalar, spacing_i: scalar):
+        slope_i = apply(g_i, d)
+        slope_j = apply(g_j, d)
+        a = wp.dot(d, slope_i)
+        b = wp.dot(d, slope_j)
+        phi = zero
+        # q = a / b; 4 q / (1 + q)^2 = 4 a b / (a + b)^2, and q <= 0 (opposite slopes) gives 0.
+        if a * b > zero:
+            phi = wp.min(one, four * a * b / ((a + b) * (a + b)))
+        eta = r / wp.max(h_i, h_j)
+        eta_crit = spacing_i / h_i
+        if eta < eta_crit:
+            x = (eta - eta_crit) / width
+            phi = phi * wp.exp(-x * x)
+        v_star = v_ij - half * phi * (slope_i + slope_j)
+        return wp.dot(v_star, d) / r
+
+    return SimpleNamespace(flatten=flatten, approach=approach)
