@@ -23,7 +23,9 @@ Every variant keeps the config file's other settings (viscosity model, alpha, be
   shipped      the config file as shipped: the default scheme (adaptive h, the Cullen-Dehnen switch).
   shipped -switch (alpha=1), shipped -adaptive h, shipped switch=balsara, shipped switch=morris_monaghan
                the shipped config with one ingredient replaced: constant alpha = 1; uniform h at eta 1.2;
-               Balsara's limiter with alpha = 1; Morris-Monaghan's alpha in [alpha_min, alpha].
+               Balsara's limiter with alpha = 1; Morris-Monaghan's alpha in [alpha_min, alpha];
+               shipped reconstruction=limited / =none: the viscosity's slope-limited reconstruction added
+               (or taken out, where the file ships it).
   fast, balanced, accurate
                the presets of warp_sph.config.PRESETS (kernel, eta, h mode, precision, CFL, switch).
   adaptive h, one per kernel, each at the kernel's recommended eta (cubic 1.2, quartic/quintic 1.0,
@@ -98,8 +100,10 @@ INGREDIENTS_OFF = {
     "-adaptive h": ["smoothing.h_mode=uniform", "smoothing.eta=1.2"],
     "switch=balsara": ["physics.viscosity.switch=balsara", "physics.viscosity.alpha=1.0"],
     "switch=morris_monaghan": ["physics.viscosity.switch=morris_monaghan"],
+    "reconstruction=limited": ["physics.viscosity.reconstruction=limited"],
+    "reconstruction=none": ["physics.viscosity.reconstruction=none"],
 }
-"""The shipped config with one ingredient of the default scheme replaced (what each one buys)."""
+"""The shipped config with one ingredient of the default scheme replaced or added (what each one buys)."""
 
 
 # ------------------------------------------------------------------------------------------- metrics

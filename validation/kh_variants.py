@@ -2,7 +2,8 @@
 
     python validation/kh_variants.py --resolution 256 --t-end 1.5 --out DIR [--device cuda:0]
 
-Variants: the shipped config (configs/kelvin_helmholtz.toml), then the listed alternatives. Each
+Variants: the shipped config (configs/kelvin_helmholtz.toml), then the listed alternatives ("a+b"
+combines two). Each
 line holds M(t) every 0.1 (McNally et al. 2012 mode amplitude), steps and wall time; the file is
 rewritten after every run, so a time limit keeps the finished ones. Meant for the GPU machine
 (benchmarks/device_short.sh), where 256^2 takes seconds.
@@ -25,12 +26,24 @@ VARIANTS = {
     "balsara_reconstruction": ["physics.viscosity.switch=balsara", "physics.viscosity.alpha=1.0",
                                "physics.viscosity.reconstruction=limited"],
     "conduction_velocity": ["physics.conductivity.signal=velocity", "physics.conductivity.alpha=1.0"],
+    "conduction_weak": ["physics.conductivity.signal=velocity", "physics.conductivity.alpha=0.1"],
     "float64": ["run.precision=float64"],
+    "alpha_min_0.05": ["physics.viscosity.alpha_min=0.05"],
+    "alpha_min_0.2": ["physics.viscosity.alpha_min=0.2"],
+    "rk2": ["integrator.scheme=rk2"],
     "eta_1.2": ["smoothing.eta=1.2"],
     "wendland_c4": ["smoothing.kernel=wendland_c4", "smoothing.eta=1.5"],
     "wendland_c6": ["smoothing.kernel=wendland_c6", "smoothing.eta=1.8"],
     "cfl_0.15": ["time.cfl=0.15"],
 }
+
+
+def overrides_of(name: str) -> list[str]:
+    """A variant's overrides; "a+b" combines variants a and b."""
+    unknown = [part for part in name.split("+") if part not in VARIANTS]
+    if unknown:
+        raise SystemExit(f"unknown variant(s) {', '.join(unknown)}: allowed {', '.join(VARIANTS)} (joined by '+')")
+    return [o for part in name.split("+") for o in VARIANTS[part]]
 
 
 def main():
@@ -53,7 +66,7 @@ def main():
     for name in args.variants.split(","):
         t0 = time.perf_counter()
         result = validate_kelvin_helmholtz(resolutions=(args.resolution,), device=args.device, t_end=args.t_end,
-                                           interval=0.1, overrides=VARIANTS[name], configs_dir=ROOT / "configs")
+                                           interval=0.1, overrides=overrides_of(name), configs_dir=ROOT / "configs")
         run = result["runs"][0]
         record = {"variant": name, "resolution": args.resolution, "device": result["device"],
                   "particles": run["particles"], "steps": run["steps"], "wall_s": run["wall_s"],
