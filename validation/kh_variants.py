@@ -28,6 +28,7 @@ VARIANTS = {
     "conduction_velocity": ["physics.conductivity.signal=velocity", "physics.conductivity.alpha=1.0"],
     "conduction_weak": ["physics.conductivity.signal=velocity", "physics.conductivity.alpha=0.1"],
     "float64": ["run.precision=float64"],
+    "float32": ["run.precision=float32"],
     "alpha_min_0.05": ["physics.viscosity.alpha_min=0.05"],
     "alpha_min_0.2": ["physics.viscosity.alpha_min=0.2"],
     "rk2": ["integrator.scheme=rk2"],
