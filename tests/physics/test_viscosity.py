@@ -118,16 +118,20 @@ def test_cullen_dehnen_trigger_is_the_compression_rate_and_the_limiter_cuts_shea
     assert sheared < 0.05 * compression, (sheared, compression)
 
 
+def jittered_lattice(n: int = 20, seed: int = 3):
+    """A 2D lattice of n^2 points on the unit square, each moved by up to 0.2 spacings: (x, dx)."""
+    rng = np.random.default_rng(seed)
+    dx = 1.0 / n
+    axis = (np.arange(n) + 0.5) * dx
+    x = np.stack(np.meshgrid(axis, axis, indexing="ij"), axis=-1).reshape(-1, 2)
+    return x + rng.uniform(-0.2, 0.2, x.shape) * dx, dx
+
+
 @pytest.mark.parametrize("precision", ["float64"])
 def test_cullen_dehnen_gradient_is_exact_for_a_linear_flow_on_a_disordered_set(precision):
     # v = G x on a jittered lattice: the matrix-corrected estimate recovers div v and |curl v| exactly
     # in the interior, where the standard SPH estimate is off by the disorder.
-    rng = np.random.default_rng(3)
-    n = 20
-    dx = 1.0 / n
-    axis = (np.arange(n) + 0.5) * dx
-    x = np.stack(np.meshgrid(axis, axis, indexing="ij"), axis=-1).reshape(-1, 2)
-    x += rng.uniform(-0.2, 0.2, x.shape) * dx
+    x, dx = jittered_lattice()
     gradient = np.array([[0.3, -0.7], [0.2, -0.5]])
     v = x @ gradient.T
     div_exact = np.trace(gradient)
@@ -172,12 +176,7 @@ def test_cullen_dehnen_previous_acceleration_only_with_that_switch():
 
 def linear_flow_entropy_rate(reconstruction: str):
     """dA/dt in the interior of a jittered set in the compressive linear flow v = G x (constant alpha)."""
-    rng = np.random.default_rng(3)
-    n = 20
-    dx = 1.0 / n
-    axis = (np.arange(n) + 0.5) * dx
-    x = np.stack(np.meshgrid(axis, axis, indexing="ij"), axis=-1).reshape(-1, 2)
-    x += rng.uniform(-0.2, 0.2, x.shape) * dx
+    x, dx = jittered_lattice()
     gradient = np.array([[-0.5, 0.3], [0.1, -0.4]])
     sim = Simulation.from_arrays(
         x, x @ gradient.T, np.full(len(x), dx * dx), np.ones(len(x)), 1.3 * dx, box_lower=[-0.5, -0.5],

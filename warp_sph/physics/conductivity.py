@@ -21,9 +21,9 @@ import warp as wp
 
 from ..precision import scalar_type
 from ..schema import Table, option, positive
+from .terms import Field, Term
 
 SIGNALS = ("pressure", "velocity")
-from .terms import Field, Term
 
 
 class ConductivityConfig(Table):

@@ -28,7 +28,7 @@ import functools
 import warp as wp
 
 from ..neighbors import grid_point_function
-from ..precision import scalar_type, vector_type
+from ..precision import scalar_type, tensor_type, vector_type
 from ..smoothing import get_smoothing_kernel
 from ..space import space_functions
 from .conductivity import conductivity_functions
@@ -62,7 +62,7 @@ def density_kernel(spec: PhysicsSpec):
     cd = cullen_dehnen_functions(spec.dimension, spec.precision) if corrected else None
     flatten = reconstruction_functions(spec.dimension, spec.precision).flatten if reconstruction else None
     matrix = cd.matrix if corrected else wp.types.matrix(shape=(1, 1), dtype=scalar)  # unused placeholder
-    tensor = wp.types.vector(length=spec.dimension * spec.dimension, dtype=scalar)
+    tensor = tensor_type(spec.dimension, spec.precision)
     conductivity = spec.conductivity is not None
     grad3 = wp.types.vector(3, scalar)
     dimension = spec.dimension

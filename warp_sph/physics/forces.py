@@ -26,7 +26,7 @@ import functools
 import warp as wp
 
 from ..neighbors import grid_point_function
-from ..precision import scalar_type, vector_type
+from ..precision import scalar_type, tensor_type, vector_type
 from ..smoothing import get_smoothing_kernel
 from ..space import space_functions
 from .conductivity import conductivity_functions
@@ -65,7 +65,7 @@ def force_kernel(spec: PhysicsSpec):
     reconstruction = viscous and spec.viscosity.reconstruction
     reconstructed_approach = reconstruction_functions(spec.dimension, spec.precision).approach \
         if reconstruction else None
-    tensor = wp.types.vector(length=spec.dimension * spec.dimension, dtype=scalar)
+    tensor = tensor_type(spec.dimension, spec.precision)
     inverse_dim = scalar(1.0 / spec.dimension)
 
     @wp.kernel(module="unique", enable_backward=False)
@@ -124,7 +124,7 @@ def force_kernel(spec: PhysicsSpec):
         spacing_i = zero
         if wp.static(reconstruction):
             grad_v_i = velocity_gradient[i]
-            spacing_i = wp.pow(mass[i] / rho_i, inverse_dim)
+            spacing_i = wp.pow(mass[i] / rho_i, inverse_dim) / h_i
         query_radius = params.core.query_radius
         if wp.static(adaptive):
             if params.core.local_reach != 0:
@@ -168,8 +168,10 @@ def force_kernel(spec: PhysicsSpec):
                     w_pair = w
                     if wp.static(reconstruction):
                         if w < zero:
+                            # eta_crit of the pair is symmetric in i and j, so Pi_ij = Pi_ji (momentum exact).
+                            eta_crit = half * (spacing_i + wp.pow(m_j / rho_j, inverse_dim) / h_j)
                             w_pair = wp.min(zero, reconstructed_approach(grad_v_i, velocity_gradient[j],
-                                                                         v_i - velocity[j], d, r, h_i, h_j, spacing_i))
+                                                                         v_i - velocity[j], d, r, h_i, h_j, eta_crit))
                     if wp.static(viscous):
                         if w_pair < zero:
                             dw_mean = half * (dw_i + dw_j)

@@ -23,7 +23,7 @@ matrix-corrected gradients of sweep 1 before Pi_ij sees them,
     v_i* = v_i - Phi_ij/2 (grad v)_i r_ij,   v_j* = v_j + Phi_ij/2 (grad v)_j r_ij,
     Phi_ij = max(0, min(1, 4 q / (1 + q)^2)),   q = (r_ij . (grad v)_i r_ij) / (r_ij . (grad v)_j r_ij)
 (a van Leer limiter: Phi = 1 where both gradients agree, 0 across a jump), damped for close pairs
-by exp(-((eta_ij - eta_crit)/0.2)^2) when eta_ij = r_ij / max(h_i, h_j) < eta_crit = (mean spacing) / h,
+by exp(-((eta_ij - eta_crit)/0.2)^2) when eta_ij = r_ij / max(h_i, h_j) < eta_crit = the mean of (m/rho)^(1/d) / h of i and j,
 as in Rosswog (2020). In a linear velocity field v_i* = v_j*: no viscosity in smooth flow (a shear
 layer, a vortex), full viscosity in a shock. Pi_ij acts where both the pair and the reconstructed
 pair approach, so the entropy it generates (with the actual v_ij) stays >= 0.
@@ -38,7 +38,7 @@ from types import SimpleNamespace
 
 import warp as wp
 
-from ..precision import scalar_type
+from ..precision import scalar_type, tensor_type
 from ..schema import Table, at_least, option, positive
 from .terms import Field, Term
 
@@ -314,10 +314,11 @@ def cullen_dehnen_functions(dimension: int, precision: str) -> SimpleNamespace:
 @functools.cache
 def reconstruction_functions(dimension: int, precision: str) -> SimpleNamespace:
     """The wp.funcs of the limited reconstruction: flatten(G) -> the tensor field's vector, and
-    approach(G_i, G_j, v_ij, d, r, h_i, h_j, spacing_i) -> the reconstructed v_ij* . d / r."""
+    approach(G_i, G_j, v_ij, d, r, h_i, h_j, eta_crit) -> the reconstructed v_ij* . d / r (eta_crit: the
+    pair's mean spacing over h, symmetric in i and j)."""
     scalar = scalar_type(precision)
     vec = wp.types.vector(length=dimension, dtype=scalar)
-    flat = wp.types.vector(length=dimension * dimension, dtype=scalar)
+    flat = tensor_type(dimension, precision)
     matrix = wp.types.matrix(shape=(dimension, dimension), dtype=scalar)
     zero = scalar(0.0)
     one = scalar(1.0)
@@ -344,7 +345,7 @@ def reconstruction_functions(dimension: int, precision: str) -> SimpleNamespace:
         return out
 
     @wp.func
-    def approach(g_i: flat, g_j: flat, v_ij: vec, d: vec, r: scalar, h_i: scalar, h_j: scalar, spacing_i: scalar):
+    def approach(g_i: flat, g_j: flat, v_ij: vec, d: vec, r: scalar, h_i: scalar, h_j: scalar, eta_crit: scalar):
         slope_i = apply(g_i, d)
         slope_j = apply(g_j, d)
         a = wp.dot(d, slope_i)
@@ -354,7 +355,6 @@ def reconstruction_functions(dimension: int, precision: str) -> SimpleNamespace:
         if a * b > zero:
             phi = wp.min(one, four * a * b / ((a + b) * (a + b)))
         eta = r / wp.max(h_i, h_j)
-        eta_crit = spacing_i / h_i
         if eta < eta_crit:
             x = (eta - eta_crit) / width
             phi = phi * wp.exp(-x * x)
