@@ -7,7 +7,8 @@ from conftest import CONFIGS
 from warp_sph import Simulation, ViscosityConfig
 
 
-def shear_flow(switch: str | None, n: int = 24, reconstruction: str = "none"):
+def shear_flow(switch: str | None, n: int = 24, reconstruction: str = "none", alpha: float = 1.0,
+               alpha_min: float = 0.1):
     """A periodic shear layer v_x = 0.1 sin(2 pi y): divergence-free, so a shear limiter should act."""
     dx = 1.0 / n
     axis = (np.arange(n) + 0.5) * dx
@@ -17,8 +18,8 @@ def shear_flow(switch: str | None, n: int = 24, reconstruction: str = "none"):
     return Simulation.from_arrays(
         x, v, np.full(len(x), dx * dx), np.ones(len(x)), 1.2 * dx, box_lower=[0, 0], box_upper=[1, 1],
         periodic=[True, True], gamma=5 / 3,
-        viscosity=None if switch is None else ViscosityConfig(model="signal_velocity", alpha=1.0, beta=3.0, switch=switch,
-                                                              reconstruction=reconstruction),
+        viscosity=None if switch is None else ViscosityConfig(model="signal_velocity", alpha=alpha, beta=3.0, switch=switch,
+                                                              reconstruction=reconstruction, alpha_min=alpha_min),
         integrator="rk2", precision="float64", device="cpu",
     )
 
@@ -38,6 +39,18 @@ def test_balsara_suppresses_viscosity_in_shear():
     assert plain > 0.02
     # The divergence is ~0, so the limiter must remove nearly all the shear dissipation.
     assert abs(limited) < 0.05 * plain, (inviscid, plain, limited)
+
+
+@pytest.mark.parametrize("switch", ["morris_monaghan", "cullen_dehnen_balsara"])
+def test_zero_alpha_with_a_switch_is_the_inviscid_run(switch):
+    # alpha = alpha_min = 0 switches the viscosity off; its quadratic term scales by alpha_ij / alpha,
+    # which must not become 0 / 0 (NaN at the first step, as it once did).
+    viscous = shear_flow(switch, alpha=0.0, alpha_min=0.0)
+    entropy = viscous.get("entropy")
+    loss = kinetic_energy_loss(viscous)
+    assert np.isfinite(viscous.get("velocity")).all()
+    assert abs(loss - kinetic_energy_loss(shear_flow(None))) < 1e-9, loss
+    np.testing.assert_allclose(viscous.get("entropy"), entropy, rtol=1e-12)
 
 
 def test_morris_monaghan_alpha_decays_in_smooth_flow():

@@ -174,6 +174,8 @@ def switch_functions(precision: str):
 
     @wp.func
     def viscous_cut(alpha_i: scalar, alpha_j: scalar, alpha_max: scalar):
+        if alpha_max <= zero:
+            return one  # no viscosity to limit conduction by
         return wp.max(zero, one - wp.max(alpha_i, alpha_j) / alpha_max)
 
     return SimpleNamespace(laplacian_pair=laplacian_pair, alpha_rate=alpha_rate, viscous_cut=viscous_cut)

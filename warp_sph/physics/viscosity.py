@@ -227,7 +227,10 @@ def viscosity_functions(key: ViscositySpec, precision: str) -> SimpleNamespace:
         beta_ij = p.beta
         if wp.static(time_dependent):
             alpha_ij = half * (alpha_i + alpha_j)
-            beta_ij = p.beta * alpha_ij / p.alpha
+            # alpha_max = 0 (an inviscid run with a switch configured) has alpha_ij = 0: no 0 / 0.
+            beta_ij = zero
+            if p.alpha > zero:
+                beta_ij = p.beta * alpha_ij / p.alpha
         return pi_ij(w, r, h_mean, c_i, c_j, rho_i, rho_j, alpha_ij, beta_ij, p.epsilon)
 
     @wp.func
