@@ -31,6 +31,8 @@ VARIANTS = {
     "conduction_switch_pressure": ["physics.conductivity.signal=pressure", "physics.conductivity.switch=laplacian"],
     "conduction_beta_0.25": ["physics.conductivity.beta=0.25"],
     "conduction_beta_4": ["physics.conductivity.beta=4.0"],
+    "integral_gradient": ["smoothing.gradient=integral"],
+    "kernel_gradient": ["smoothing.gradient=kernel"],
     "float64": ["run.precision=float64"],
     "float32": ["run.precision=float32"],
     "inviscid": ["physics.viscosity.alpha=0.0", "physics.viscosity.alpha_min=0.0"],

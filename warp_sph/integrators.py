@@ -36,12 +36,15 @@ TIME, DT, STOP, LANDS, LAST_DT = 0, 1, 2, 3, 4
 class IntegratorConfig(Table):
     """[integrator]: the time integrator."""
 
-    scheme: str = option("auto", "auto: leapfrog without viscosity, rk2 with it", choices=("auto",) + INTEGRATORS)
+    scheme: str = option("auto", "auto: leapfrog without viscosity, rk2 with it (or with smoothing.gradient = "
+                         "'integral')", choices=("auto",) + INTEGRATORS)
 
-    def resolve(self, viscous: bool) -> str:
-        """The scheme to run: leapfrog is symplectic, RK2 damps the stiff viscous terms better."""
+    def resolve(self, velocity_dependent: bool) -> str:
+        """The scheme to run: leapfrog is symplectic for the conservative forces; terms whose rates
+        depend on the velocity (viscosity, the IA gradient's entropy rate) make its half kicks first
+        order in energy, which RK2 keeps second order."""
         if self.scheme == "auto":
-            return "rk2" if viscous else "leapfrog"
+            return "rk2" if velocity_dependent else "leapfrog"
         return self.scheme
 
 

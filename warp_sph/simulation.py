@@ -75,6 +75,7 @@ ARRAY_OPTIONS = {
     "eta": "smoothing.eta",
     "h_tolerance": "smoothing.tolerance",
     "h_iterations": "smoothing.max_iterations",
+    "gradient": "smoothing.gradient",
 }
 """Simulation.from_arrays keyword -> the config key it sets."""
 
@@ -150,7 +151,7 @@ class Simulation(Engine):
         `periodic` is one bool per axis. `viscosity`, `conductivity` (or its alpha) and `gravity` are
         the keys of their [physics.*] tables; `adaptive_h` solves h with the density; `options` are
         integrator, cfl, fixed_dt, precision, sort_interval, check_interval, graph,
-        grid_cells_per_radius, smoothing_kernel, eta, h_tolerance, h_iterations. Everything is
+        grid_cells_per_radius, smoothing_kernel, eta, h_tolerance, h_iterations, gradient. Everything is
         validated as a config file is (ConfigError names the config key). On several processes
         (`comm`) every process passes all the particles of the run.
         """

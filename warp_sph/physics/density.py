@@ -32,6 +32,7 @@ from ..precision import scalar_type, tensor_type, vector_type
 from ..smoothing import get_smoothing_kernel
 from ..space import space_functions
 from .conductivity import conductivity_functions
+from .gradient import integral_gradient_functions
 from .eos import eos_functions
 from .smoothing_length import AT_CAP, UNCONVERGED, eta_power_function
 from .viscosity import cullen_dehnen_functions, reconstruction_functions
@@ -69,6 +70,8 @@ def density_kernel(spec: PhysicsSpec):
     eos_pressure, eos_sound_speed = eos_functions(spec.precision)
     specific_energy_of = conductivity_functions(spec.precision)[0] if conductivity else None
     eta_power = eta_power_function(spec.dimension, spec.precision)
+    integral = spec.integral_gradient
+    ia = integral_gradient_functions(spec.dimension, spec.precision)
 
     @wp.func
     def curl_term(v: vec, d: vec):
@@ -105,6 +108,7 @@ def density_kernel(spec: PhysicsSpec):
         velocity_gradient: wp.array(dtype=tensor),
         neighbour_h: wp.array(dtype=scalar),
         h_status: wp.array(dtype=wp.int32),
+        gradient_matrix: wp.array(dtype=tensor),
     ):
         i = wp.hash_grid_point_id(grid, wp.tid())
         if i >= params.core.owned_count:
@@ -121,6 +125,7 @@ def density_kernel(spec: PhysicsSpec):
         c_sum = matrix()
         dv_sum = matrix()
         da_sum = matrix()
+        tau_sum = ia.matrix()
         p_i = grid_point(x_i, params.core.grid_lower, params.core.grid_scale)
         h = scalar(smoothing_length[i])
         rho = scalar(0.0)
@@ -141,6 +146,8 @@ def density_kernel(spec: PhysicsSpec):
                     c_sum = matrix()
                     dv_sum = matrix()
                     da_sum = matrix()
+                if wp.static(integral):
+                    tau_sum = ia.matrix()
                 reach = support * h
                 query = wp.hash_grid_query(grid, p_i, reach * params.core.grid_max_scale)
                 for j in query:
@@ -152,6 +159,8 @@ def density_kernel(spec: PhysicsSpec):
                         dw = kernel_derivative(r, h)
                         rho += mass[j] * w
                         drho_dh -= mass[j] * (dim * w + r * dw) / h
+                        if wp.static(integral):
+                            tau_sum += ia.moment(d, mass[j] * w)
                         if wp.static(gradients):
                             if r > zero:
                                 v_ij = v_i - velocity[j]
@@ -203,7 +212,10 @@ def density_kernel(spec: PhysicsSpec):
                 # Most candidates from the query's cells lie outside the support: test r^2 first.
                 if r2 < reach2:
                     r = wp.sqrt(r2)
-                    rho += mass[j] * kernel_value(r, h)
+                    w = kernel_value(r, h)
+                    rho += mass[j] * w
+                    if wp.static(integral):
+                        tau_sum += ia.moment(d, mass[j] * w)
                     if wp.static(gradients):
                         if r > zero:
                             v_ij = v_i - velocity[j]
@@ -220,6 +232,8 @@ def density_kernel(spec: PhysicsSpec):
         if wp.static(gradients):
             velocity_divergence[i] = -div_sum / rho
             velocity_curl[i] = wp.length(curl_sum) / rho
+        if wp.static(integral):
+            gradient_matrix[i] = ia.store(tau_sum, rho, h)
         p = eos_pressure(entropy[i], rho, params.core.gamma)
         density[i] = rho
         pressure[i] = p

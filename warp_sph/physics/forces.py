@@ -16,6 +16,9 @@ Artificial viscosity, its switches and its reconstruction (viscosity.py) and art
 are compiled in only when enabled; their pair terms are the wp.funcs of their modules. With
 adaptive h the pressure terms carry the grad-h factors: P_i / (Omega_i rho_i^2) (Springel &
 Hernquist 2002; Price 2012), which keeps energy conservation exact in the time-continuous limit.
+With `smoothing.gradient = "integral"` the pressure terms use the integral-approximation gradients
+C_i (r_j - r_i) W instead, and the entropy takes up the difference of the two compression rates
+(gradient.py).
 The kernel's arguments are named after the state fields (the solver passes them by name): grid and
 parameters, then the fields it reads, then those it writes. Ghosts (slots >= params.core.owned_count,
 other processes' particles) are neighbours j only; their threads return at once.
@@ -30,6 +33,7 @@ from ..precision import scalar_type, tensor_type, vector_type
 from ..smoothing import get_smoothing_kernel
 from ..space import space_functions
 from .conductivity import conductivity_functions, switch_functions
+from .gradient import integral_gradient_functions
 from .spec import PhysicsSpec, physics_parameters_type
 from .viscosity import reconstruction_functions, viscosity_functions
 
@@ -40,7 +44,7 @@ def force_kernel(spec: PhysicsSpec):
     vec = vector_type(spec.dimension, spec.precision)
     params_type = physics_parameters_type(spec.dimension, spec.precision)
     smoothing = get_smoothing_kernel(spec.smoothing_kernel)
-    _, kernel_derivative = smoothing.warp_functions(spec.dimension, spec.precision)
+    kernel_value, kernel_derivative = smoothing.warp_functions(spec.dimension, spec.precision)
     displacement, _ = space_functions(spec.dimension, spec.precision, spec.periodic)
     grid_point = grid_point_function(spec.dimension, spec.precision)
     support = scalar(smoothing.support)
@@ -74,6 +78,8 @@ def force_kernel(spec: PhysicsSpec):
         if reconstruction else None
     tensor = tensor_type(spec.dimension, spec.precision)
     inverse_dim = scalar(1.0 / spec.dimension)
+    integral = spec.integral_gradient
+    ia = integral_gradient_functions(spec.dimension, spec.precision)
 
     @wp.func
     def alpha_of_j(alpha: wp.array(dtype=scalar), alpha_local: wp.array(dtype=scalar), j: int, params: params_type):
@@ -108,6 +114,7 @@ def force_kernel(spec: PhysicsSpec):
         velocity_gradient: wp.array(dtype=tensor),
         conduction_alpha_rate: wp.array(dtype=scalar),
         neighbour_h: wp.array(dtype=scalar),
+        gradient_matrix: wp.array(dtype=tensor),
     ):
         i = wp.hash_grid_point_id(grid, wp.tid())
         if i >= params.core.owned_count:
@@ -118,9 +125,15 @@ def force_kernel(spec: PhysicsSpec):
         rho_i = density[i]
         c_i = sound_speed[i]
         p_over_rho2_i = pressure[i] / (rho_i * rho_i)
+        # The IA pairs take P / rho^2 without the grad-h factor (gradient.py).
+        p_over_rho2_ia_i = p_over_rho2_i
         if wp.static(adaptive):
             p_over_rho2_i = p_over_rho2_i / omega[i]
         accel = vec()
+        ia_matrix_i = tensor()
+        if wp.static(integral):
+            ia_matrix_i = gradient_matrix[i]
+        compression_excess = zero
         heating = zero
         conduction = zero
         u_i = zero
@@ -179,6 +192,17 @@ def force_kernel(spec: PhysicsSpec):
                     if wp.static(adaptive):
                         p_over_rho2_j = p_over_rho2_j / omega[j]
                     scale = p_over_rho2_i * dw_i + p_over_rho2_j * dw_j
+                    pressure_force = vec()
+                    if wp.static(integral):
+                        ia_matrix_j = gradient_matrix[j]
+                        if ia.usable(ia_matrix_i) and ia.usable(ia_matrix_j):
+                            g_i = ia.pair_gradient(ia_matrix_i, d, kernel_value(r, h_i))
+                            g_j = ia.pair_gradient(ia_matrix_j, d, kernel_value(r, h_j))
+                            pressure_force = m_j * (p_over_rho2_ia_i * g_i + pressure[j] / (rho_j * rho_j) * g_j)
+                            # IA's rate of compression of i less the density sum's (gradient.py).
+                            compression_excess += m_j * (p_over_rho2_ia_i * wp.dot(v_i - velocity[j], g_i)
+                                                         - p_over_rho2_i * dw_i * w)
+                            scale = zero
                     approaching = wp.min(w, zero)
                     # A sparser neighbour's sound speed counts at h_i / h_j: its pressure, seen through
                     # its kernel, changes on its time scale h_j / c_j, not h_i / c_j (else a dense
@@ -218,12 +242,13 @@ def force_kernel(spec: PhysicsSpec):
                                                             params.viscosity.alpha)
                         conduction += conduction_pair(alpha_u, m_j, pressure[i], pressure[j], rho_i, rho_j, u_i,
                                                       u_j, dw_i, dw_j, w)
-                    accel -= (m_j * scale) * unit
+                    accel -= (m_j * scale) * unit + pressure_force
         acceleration[i] = accel
         signal_velocity[i] = v_sig_max
         if wp.static(entropy_changes):
             gamma = params.core.gamma
-            entropy_rate[i] = (gamma - one) / wp.pow(rho_i, gamma - one) * (half * heating + conduction)
+            entropy_rate[i] = (gamma - one) / wp.pow(rho_i, gamma - one) * (half * heating + conduction
+                                                                          + compression_excess)
         if wp.static(time_dependent and not cullen_dehnen):
             alpha_rate[i] = alpha_rate_of(params.viscosity, velocity_divergence[i], alpha_i, f_i, c_i, h_i)
         if wp.static(conduction_switch):

@@ -21,14 +21,14 @@ import warp as wp
 
 from ..precision import grid_vector_type, scalar_type, vector_type
 from ..state import CORE_FIELDS, ENTROPY_RATE, FROZEN, StateLayout, start_copy
-from . import conductivity, smoothing_length, viscosity
+from . import conductivity, gradient, smoothing_length, viscosity
 from .gravity import shared as gravity
 from .gravity.shared import GravitySpec
 from .terms import table_of
 from .conductivity import ConductivitySpec
 from .viscosity import ViscositySpec
 
-TERMS = (smoothing_length.TERM, conductivity.TERM, viscosity.TERM, gravity.TERM)
+TERMS = (smoothing_length.TERM, gradient.TERM, conductivity.TERM, viscosity.TERM, gravity.TERM)
 """Every optional term, in the order of their fields in the state (and in checkpoints)."""
 
 CORE_LABELS = ["density_summation", "entropy_eos", "pressure_force", "cfl_signal_velocity"]
@@ -49,6 +49,8 @@ class PhysicsSpec:
     one kernel gradient per pair instead of two."""
     adaptive_h: bool = False
     """smoothing_length.TERM: solve h with the density, add the grad-h terms Omega_i."""
+    integral_gradient: bool = False
+    """gradient.TERM: the pressure force with integral-approximation gradients C_i (r_j - r_i) W."""
     conductivity: ConductivitySpec | None = None
     """conductivity.TERM: artificial conductivity of thermal energy (its signal velocity), or None."""
     viscosity: ViscositySpec | None = None
@@ -122,7 +124,7 @@ def plan_run(config, initial) -> RunPlan:
         single_h=not keys["adaptive_h"] and bool(np.all(h == h[0])),
         **keys,
     )
-    scheme = config.integrator.resolve(viscous=spec.viscosity is not None)
+    scheme = config.integrator.resolve(velocity_dependent=spec.viscosity is not None or spec.integral_gradient)
     fields = list(CORE_FIELDS)
     if spec.entropy_changes:
         fields.append(ENTROPY_RATE)

@@ -17,6 +17,8 @@ from ..schema import Table, at_least, in_range, invalid, option, positive
 from . import SMOOTHING_KERNELS
 
 H_MODES = ("uniform", "per_particle", "adaptive")
+GRADIENTS = ("kernel", "integral")
+"""Kept equal to warp_sph.physics.gradient.GRADIENTS (tests/physics/test_integral_gradient.py)."""
 
 
 class SmoothingConfig(Table):
@@ -34,6 +36,10 @@ class SmoothingConfig(Table):
     h: float | None = option(None, "fixed smoothing length for h_mode = uniform", unit="length", check=positive)
     tolerance: float = option(1e-4, "adaptive: relative tolerance of rho(h) = m (eta / h)^d",
                               check=in_range(0.0, 0.1, lo_open=True))
+    gradient: str = option("kernel", "pressure force gradient: kernel: grad W (with grad-h terms when adaptive); "
+                           "integral: the integral approximation C (r_j - r_i) W, exact for linear fields on any "
+                           "particle arrangement (Garcia-Senz et al. 2012; Rosswog 2015; warp_sph.physics.gradient)",
+                           choices=GRADIENTS)
     max_iterations: int = option(30, "adaptive: Newton-bisection iterations per particle and evaluation",
                                  check=at_least(1))
 
