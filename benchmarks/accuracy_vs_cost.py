@@ -26,7 +26,9 @@ Every variant keeps the config file's other settings (viscosity model, alpha, be
                Balsara's limiter with alpha = 1; Morris-Monaghan's alpha in [alpha_min, alpha];
                shipped reconstruction=limited / =none: the viscosity's slope-limited reconstruction added
                (or taken out, where the file ships it); shipped conduction switch: artificial
-               conductivity with the velocity signal and the laplacian switch added.
+               conductivity with the velocity signal and the laplacian switch added; shipped
+               gradient=integral / =kernel: the integral-approximation pressure gradient switched on
+               (or off, where the file ships it).
   fast, balanced, accurate
                the presets of warp_sph.config.PRESETS (kernel, eta, h mode, precision, CFL, switch).
   adaptive h, one per kernel, each at the kernel's recommended eta (cubic 1.2, quartic/quintic 1.0,
@@ -104,6 +106,8 @@ INGREDIENTS_OFF = {
     "reconstruction=limited": ["physics.viscosity.reconstruction=limited"],
     "reconstruction=none": ["physics.viscosity.reconstruction=none"],
     "conduction switch": ["physics.conductivity.signal=velocity", "physics.conductivity.switch=laplacian"],
+    "gradient=integral": ["smoothing.gradient=integral"],
+    "gradient=kernel": ["smoothing.gradient=kernel"],
 }
 """The shipped config with one ingredient of the default scheme replaced or added (what each one buys)."""
 
