@@ -60,7 +60,11 @@ def test_halo_fields_follow_the_compiled_terms():
     lists = halo_fields(plan.layout)
     assert lists["density"] == ("position", "velocity", "mass")
     assert set(lists["forces"]) == {"smoothing_length", "density", "pressure", "sound_speed", "omega",
-                                    "velocity_divergence", "velocity_curl"}
+                                    "velocity_divergence", "velocity_curl", "gradient_matrix"}
+    # The integral gradient's matrix C_j is read of neighbours in the forces, and only exists with it.
+    config = load_config(CONFIGS / "kelvin_helmholtz.toml",
+                         overrides=["scene.resolution=16", "physics.viscosity.switch=balsara", "smoothing.gradient=kernel"])
+    assert "gradient_matrix" not in halo_fields(plan_run(config, build_scene(config).initial_conditions).layout)["forces"]
     # Cullen-Dehnen reads the previous acceleration of neighbours in the density sweep, alpha in the forces.
     config = load_config(CONFIGS / "kelvin_helmholtz.toml",
                          overrides=["scene.resolution=16", "physics.viscosity.switch=cullen_dehnen"])
@@ -79,7 +83,8 @@ def test_halo_fields_follow_the_compiled_terms():
                          overrides=["scene.resolution=16", "physics.conductivity.switch=laplacian"])
     assert {"specific_energy", "conduction_alpha"} <= set(
         halo_fields(plan_run(config, build_scene(config).initial_conditions).layout)["forces"])
-    config = load_config(CONFIGS / "sod.toml", overrides=["smoothing.h_mode=uniform", "physics.viscosity.switch=none"])
+    config = load_config(CONFIGS / "sod.toml", overrides=["smoothing.h_mode=uniform", "physics.viscosity.switch=none",
+                                                          "smoothing.gradient=kernel"])
     plan = plan_run(config, build_scene(config).initial_conditions)
     assert set(halo_fields(plan.layout)["forces"]) == {"smoothing_length", "density", "pressure", "sound_speed"}
 

@@ -213,11 +213,13 @@ def test_reconstruction_removes_the_viscosity_of_a_linear_flow():
 
 
 def test_reconstruction_keeps_the_shock_and_removes_shear_dissipation():
-    # The limiter gives full viscosity across the Sod shock: the same accuracy as without it.
+    # The limiter gives full viscosity across the Sod shock: the same accuracy as without it. With the
+    # kernel gradient, so that viscosity is the only entropy source (the integral gradient's has either sign).
     errors = {}
     for reconstruction in ("none", "limited"):
         sim = Simulation.from_config(CONFIGS / "sod.toml", overrides=[
-            "scene.resolution=200", f"physics.viscosity.reconstruction={reconstruction}", "run.device=cpu"])
+            "scene.resolution=200", f"physics.viscosity.reconstruction={reconstruction}", "run.device=cpu",
+            "smoothing.gradient=kernel"])
         a0 = sim.get("entropy").copy()
         ids0 = np.argsort(sim.get("particle_id"))
         sim.advance_to(0.2)

@@ -302,6 +302,8 @@ def test_check_without_viscosity_table(capsys, tmp_path):
     with open(SOD, "rb") as f:
         data = tomllib.load(f)
     del data["physics"]
+    # auto picks leapfrog without viscosity, unless the integral gradient's entropy rate asks for RK2.
+    data["smoothing"]["gradient"] = "kernel"
     cfg = tmp_path / "inviscid.toml"
     cfg.write_text(tomli_w.dumps(data))
     rc = main(["check", str(cfg), *SMALL])
@@ -356,10 +358,12 @@ def test_from_arrays_non_finite_raises_naming_particle_and_step():
 
 def test_cli_non_finite_run_exits_3_and_keeps_snapshots(tmp_path):
     out = tmp_path / "run"
-    # A 1e30 pressure jump stepped with dt = 1 (CFL ~ 1e15) overflows in the second step.
+    # A 1e30 pressure jump stepped with dt = 1 (CFL ~ 1e15) overflows in the second step with the
+    # kernel gradient (with the integral gradient already in the first, leaving one snapshot).
     rc, _, stderr = run_cli(
         "run", SOD, "--out", str(out), "--quiet", *SMALL, "--set", "scene.left.pressure=1e30",
         "--set", "time.t_end=4", "--set", "time.dt=1", "--set", "output.interval=1",
+        "--set", "smoothing.gradient=kernel",
     )
     assert rc == EXIT_NON_FINITE, stderr
     assert "run stopped" in stderr and "non-finite" in stderr and "particle_id=" in stderr

@@ -43,7 +43,8 @@ def test_collapsed_time_step_writes_the_last_good_state_not_the_blown_up_one(tmp
     rc, _, err = run_cli("run", SOD, "--device", "cpu", "--out", str(run), "--quiet", "--set", "scene.resolution=200",
                          "--set", "time.cfl=4", "--set", "output.interval=0.1", "--set", "run.check_interval=2",
                          # the seed's scheme (uniform h, constant alpha), with which these steps were measured
-                         "--set", "smoothing.h_mode=uniform", "--set", "smoothing.eta=1.2", "--set", "physics.viscosity.switch=none", "--set", "physics.viscosity.alpha=1.0")
+                         "--set", "smoothing.h_mode=uniform", "--set", "smoothing.eta=1.2", "--set", "smoothing.gradient=kernel",
+                         "--set", "physics.viscosity.switch=none", "--set", "physics.viscosity.alpha=1.0")
     assert rc == EXIT_NON_FINITE, err
     assert "time step collapsed" in err
     meta = json.loads((run / "metadata.json").read_text())
