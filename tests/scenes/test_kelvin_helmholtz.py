@@ -1,4 +1,4 @@
-"""The Kelvin-Helmholtz set-up: the stretched equal-mass lattice and the discrete pressure equilibrium."""
+"""The Kelvin-Helmholtz set-up (the stretched equal-mass lattice, the discrete pressure equilibrium) and the shipped scheme's roll-up."""
 
 import numpy as np
 import pytest
@@ -47,3 +47,21 @@ def test_two_lattices_remain_available():
     initial = built.initial_conditions
     assert len(initial.masses) == particle_count(config)
     assert np.ptp(initial.masses) > 0  # masses rho * cell area
+
+
+@pytest.mark.slow
+def test_the_shipped_scheme_rolls_up_at_the_reference_pace():
+    # McNally et al. (2012): M(1.0) = 0.0475, M(1.5) = 0.148, so M(1.5) / M(1.0) = 3.12 in the
+    # non-linear roll-up. At 32^2 the shipped scheme gives 0.0430 / 0.136 (ratio 3.17); with the kernel
+    # gradient instead of the integral approximation the roll-up stalls: 0.0507 / 0.105 (ratio 2.07).
+    from warp_sph import Simulation
+    from warp_sph.analysis.profiles import kh_mode_amplitude
+
+    sim = Simulation.from_config(CONFIGS / "kelvin_helmholtz.toml", overrides=["scene.resolution=32"], device="cpu")
+    amplitude = {}
+    for t in (1.0, 1.5):
+        sim.advance_to(t)
+        amplitude[t] = kh_mode_amplitude(sim.get("position"), sim.get("velocity")[:, 1],
+                                         sim.get("mass") / sim.get("density"), wavenumber=2)
+    assert abs(amplitude[1.5] / 0.148 - 1) < 0.15, amplitude
+    assert abs(amplitude[1.5] / amplitude[1.0] / 3.12 - 1) < 0.15, amplitude
