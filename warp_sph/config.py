@@ -41,10 +41,12 @@ metadata.json is the resolved config of a run."""
 # accurate variant; change single keys of a preset with --set. Viscosity keys apply only where the
 # scene enables viscosity. Measured cost and error: README and benchmarks/RESULTS.md.
 PRESETS: dict[str, dict[str, object]] = {
+    # fast is the seed's scheme; the integral gradient does not pay with one uniform h (Sod at 400:
+    # L1 0.0154 against 0.0142 with the kernel gradient, benchmarks/RESULTS.md).
     "fast": {
         "smoothing.kernel": "cubic_spline", "smoothing.eta": 1.2, "smoothing.h_mode": "uniform",
-        "run.precision": "float32", "time.cfl": 0.3, "physics.viscosity.switch": "none",
-        "physics.viscosity.alpha": 1.0,
+        "smoothing.gradient": "kernel", "run.precision": "float32", "time.cfl": 0.3,
+        "physics.viscosity.switch": "none", "physics.viscosity.alpha": 1.0,
     },
     # balanced and accurate keep the file's kernel and eta: the scene chose them for its dimension
     # (M4 at eta 1.0 is best in 1D and noisy in 2D: Gresho L1 0.168 against 0.107 at 48 with 1.2).
