@@ -152,3 +152,20 @@ def test_optional_state_is_allocated_only_when_needed(sims, device, configs_dir)
     assert sod.state.frozen is not None and sod.get("frozen").sum() > 0
     assert sod.state.entropy_rate is not None and sod.state.start_position is not None
     assert inviscid.state.memory_bytes() < viscous.state.memory_bytes()
+
+
+def test_integral_gradient_code_only_when_chosen(sims, device):
+    # The density sweep writes the IA matrix and the force sweep reads it only with smoothing.gradient = "integral".
+    kernel_run = sims["viscous"]
+    x, v = kernel_run.get("position"), kernel_run.get("velocity")
+    integral_run = Simulation.from_arrays(
+        x, v, kernel_run.get("mass"), kernel_run.get("entropy"), kernel_run.get("smoothing_length"),
+        box_lower=(0.0, 0.0), box_upper=(1.0, 1.0), periodic=(True, True), viscosity=VISCOSITY,
+        gradient="integral", precision="float64", device=device)
+    assert not kernel_run.spec.integral_gradient and integral_run.spec.integral_gradient
+    for run, present in ((kernel_run, False), (integral_run, True)):
+        density_body = _kernel_body(_generated_source(run.solver._density, device))
+        force_body = _kernel_body(_generated_source(run.solver._forces, device))
+        assert ("gradient_matrix" in _stores(density_body)) == present
+        assert _reads(force_body, "gradient_matrix") == present
+        assert ("integral_gradient_functions" in force_body) == present

@@ -192,13 +192,12 @@ def force_kernel(spec: PhysicsSpec):
                     if wp.static(adaptive):
                         p_over_rho2_j = p_over_rho2_j / omega[j]
                     scale = p_over_rho2_i * dw_i + p_over_rho2_j * dw_j
-                    pressure_force = vec()
                     if wp.static(integral):
                         ia_matrix_j = gradient_matrix[j]
                         if ia.usable(ia_matrix_i) and ia.usable(ia_matrix_j):
                             g_i = ia.pair_gradient(ia_matrix_i, d, kernel_value(r, h_i))
                             g_j = ia.pair_gradient(ia_matrix_j, d, kernel_value(r, h_j))
-                            pressure_force = m_j * (p_over_rho2_ia_i * g_i + pressure[j] / (rho_j * rho_j) * g_j)
+                            accel -= m_j * (p_over_rho2_ia_i * g_i + pressure[j] / (rho_j * rho_j) * g_j)
                             # IA's rate of compression of i less the density sum's (gradient.py).
                             compression_excess += m_j * (p_over_rho2_ia_i * wp.dot(v_i - velocity[j], g_i)
                                                          - p_over_rho2_i * dw_i * w)
@@ -242,13 +241,15 @@ def force_kernel(spec: PhysicsSpec):
                                                             params.viscosity.alpha)
                         conduction += conduction_pair(alpha_u, m_j, pressure[i], pressure[j], rho_i, rho_j, u_i,
                                                       u_j, dw_i, dw_j, w)
-                    accel -= (m_j * scale) * unit + pressure_force
+                    accel -= (m_j * scale) * unit
         acceleration[i] = accel
         signal_velocity[i] = v_sig_max
         if wp.static(entropy_changes):
             gamma = params.core.gamma
-            entropy_rate[i] = (gamma - one) / wp.pow(rho_i, gamma - one) * (half * heating + conduction
-                                                                          + compression_excess)
+            rate = half * heating + conduction
+            if wp.static(integral):
+                rate += compression_excess
+            entropy_rate[i] = (gamma - one) / wp.pow(rho_i, gamma - one) * rate
         if wp.static(time_dependent and not cullen_dehnen):
             alpha_rate[i] = alpha_rate_of(params.viscosity, velocity_divergence[i], alpha_i, f_i, c_i, h_i)
         if wp.static(conduction_switch):
