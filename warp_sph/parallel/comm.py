@@ -259,6 +259,10 @@ def install_abort_on_exception(comm):
     previous = sys.excepthook
 
     def hook(kind, value, traceback):
+        # The error's one line first: MPI_Abort tears the job down while mpiexec may still be
+        # forwarding the traceback's lines (seen cut mid-traceback on a loaded machine).
+        sys.stderr.write(f"warp-sph: rank {comm.rank}: {kind.__name__}: {value}\n")
+        sys.stderr.flush()
         previous(kind, value, traceback)
         sys.stderr.flush()
         comm.abort(1)
