@@ -189,15 +189,20 @@ def force_kernel(spec: PhysicsSpec):
                     c_j = sound_speed[j]
                     w = wp.dot(v_i - velocity[j], unit)
                     p_over_rho2_j = pressure[j] / (rho_j * rho_j)
+                    p_over_rho2_ia_j = p_over_rho2_j
                     if wp.static(adaptive):
                         p_over_rho2_j = p_over_rho2_j / omega[j]
                     scale = p_over_rho2_i * dw_i + p_over_rho2_j * dw_j
                     if wp.static(integral):
                         ia_matrix_j = gradient_matrix[j]
                         if ia.usable(ia_matrix_i) and ia.usable(ia_matrix_j):
-                            g_i = ia.pair_gradient(ia_matrix_i, d, kernel_value(r, h_i))
-                            g_j = ia.pair_gradient(ia_matrix_j, d, kernel_value(r, h_j))
-                            accel -= m_j * (p_over_rho2_ia_i * g_i + pressure[j] / (rho_j * rho_j) * g_j)
+                            w_i = kernel_value(r, h_i)
+                            w_j = w_i
+                            if wp.static(not single_h):
+                                w_j = kernel_value(r, h_j)
+                            g_i = ia.pair_gradient(ia_matrix_i, d, w_i)
+                            g_j = ia.pair_gradient(ia_matrix_j, d, w_j)
+                            accel -= m_j * (p_over_rho2_ia_i * g_i + p_over_rho2_ia_j * g_j)
                             # IA's rate of compression of i less the density sum's (gradient.py).
                             compression_excess += m_j * (p_over_rho2_ia_i * wp.dot(v_i - velocity[j], g_i)
                                                          - p_over_rho2_i * dw_i * w)

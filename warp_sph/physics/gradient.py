@@ -33,9 +33,8 @@ from types import SimpleNamespace
 import warp as wp
 
 from ..precision import scalar_type, tensor_type, vector_type
+from ..smoothing.config import GRADIENTS  # noqa: F401  (the options of smoothing.gradient, defined with its table)
 from .terms import Field, Term
-
-GRADIENTS = ("kernel", "integral")
 
 TERM = Term(
     name="integral_gradient",

@@ -18,7 +18,7 @@ from . import SMOOTHING_KERNELS
 
 H_MODES = ("uniform", "per_particle", "adaptive")
 GRADIENTS = ("kernel", "integral")
-"""Kept equal to warp_sph.physics.gradient.GRADIENTS (tests/physics/test_integral_gradient.py)."""
+"""The options of smoothing.gradient (warp_sph.physics.gradient builds "integral")."""
 
 
 class SmoothingConfig(Table):
