@@ -17,11 +17,11 @@ nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv >> "$LOG" 2
 timeout "${LIMIT_KH:-150}" python3 validation/kh_variants.py --resolution "${KH_RES:-256}" --t-end 1.5 \
   --variants "${KH_VARIANTS:-shipped,reconstruction,no_reconstruction}" --out "$OUT" >> "$LOG" 2>&1 \
   || echo "kh stopped with status $?" >> "$LOG"
-# The variants at 128^2 (seconds each on a GPU): which ingredient closes the gap to the reference.
-if [ -n "${KH_VARIANTS_128:-}" ]; then
-  timeout "${LIMIT_KH_128:-150}" python3 validation/kh_variants.py --resolution 128 --t-end 1.5 \
-    --variants "$KH_VARIANTS_128" --out "$OUT" >> "$LOG" 2>&1 || echo "kh 128 stopped with status $?" >> "$LOG"
-fi
+# More resolutions, "RES:variant,variant RES:variant ..." (seconds each on a GPU): where M(t) converges.
+for entry in ${KH_EXTRA:-}; do
+  timeout "${LIMIT_KH_EXTRA:-150}" python3 validation/kh_variants.py --resolution "${entry%%:*}" --t-end 1.5 \
+    --variants "${entry#*:}" --out "$OUT" >> "$LOG" 2>&1 || echo "kh ${entry%%:*} stopped with status $?" >> "$LOG"
+done
 timeout "${LIMIT_THROUGHPUT:-60}" python3 benchmarks/throughput.py --out "$OUT" --sizes "${SIZES:-1e5,1e6}" \
   --float64-max 1e6 --adaptive-max 1e6 --baseline-max 1e6 --steps 10 >> "$LOG" 2>&1 \
   || echo "throughput stopped with status $?" >> "$LOG"
