@@ -42,6 +42,7 @@ VARIANTS = {
     "alpha_min_0.2": ["physics.viscosity.alpha_min=0.2"],
     "rk2": ["integrator.scheme=rk2"],
     "eta_0.9": ["smoothing.eta=0.9"],
+    "eta_1.0": ["smoothing.eta=1.0"],
     "eta_1.1": ["smoothing.eta=1.1"],
     "eta_1.2": ["smoothing.eta=1.2"],
     "eta_1.3": ["smoothing.eta=1.3"],
@@ -85,7 +86,12 @@ def main():
         record = {"variant": name, "resolution": args.resolution, "device": result["device"],
                   "particles": run["particles"], "steps": run["steps"], "wall_s": run["wall_s"],
                   "total_s": time.perf_counter() - t0, "finite": run["finite"],
-                  "M": {f"{t:.1f}": m for t, m in zip(run["times"], run["amplitudes"])}}
+                  "M": {f"{t:.1f}": m for t, m in zip(run["times"], run["amplitudes"])},
+                  # Heat turned into motion (thermal energy lost since t = 0) and the kinetic energy
+                  # about the mean shear flow (mode + noise): the IA's noise budget (validation/RESULTS.md).
+                  "thermal_loss": {f"{t:.1f}": run["thermal_energy"][0] - e for t, e in
+                                   zip(run["times"], run["thermal_energy"])},
+                  "fluctuation_energy": {f"{t:.1f}": e for t, e in zip(run["times"], run["fluctuation_energy"])}}
         lines.append(json.dumps(record))
         path.write_text("\n".join(lines) + "\n")
         m = record["M"]

@@ -14,6 +14,7 @@ from warp_sph.analysis.profiles import (
     kh_mode_amplitude,
     noh_shock_speed,
     noh_solution,
+    shear_flow_fluctuation_energy,
 )
 
 SIGMA = {1: 2.0, 2: 2.0 * math.pi, 3: 4.0 * math.pi}
@@ -134,6 +135,23 @@ def test_kh_amplitude_zero_for_other_fields():
     assert kh_mode_amplitude(pos, np.zeros(pos.shape[0]), vol) == 0.0
     assert kh_mode_amplitude(pos, 0.05 * np.sin(2.0 * math.pi * pos[:, 0]), vol) < 1e-15
     assert kh_mode_amplitude(pos, np.full(pos.shape[0], 0.05), vol) < 1e-15
+
+
+def test_fluctuation_energy_is_the_motion_about_the_mean_shear_flow():
+    rng = np.random.default_rng(3)
+    pos = rng.random((20000, 2))
+    m = np.full(20000, 1.0 / 20000)
+    v = np.zeros((20000, 2))
+    v[:, 0] = np.where(pos[:, 1] < 0.5, 0.5, -0.5)  # the shear flow itself: no fluctuation
+    assert shear_flow_fluctuation_energy(pos, v, m, bins=32) < 1e-28
+    v[:, 1] = 0.1 * np.sin(4.0 * math.pi * pos[:, 0])  # a KH mode: energy m v^2 / 2 averaged, 0.1^2 / 4
+    assert shear_flow_fluctuation_energy(pos, v, m, bins=32) == pytest.approx(0.0025, rel=0.03)
+    v[:, 1] += 0.2  # a uniform drift is mean flow, not fluctuation
+    assert shear_flow_fluctuation_energy(pos, v, m, bins=32) == pytest.approx(0.0025, rel=0.03)
+    with pytest.raises(ValueError, match="bins"):
+        shear_flow_fluctuation_energy(pos, v, m, bins=0)
+    with pytest.raises(ValueError, match="masses"):
+        shear_flow_fluctuation_energy(pos, v, m[:10], bins=4)
 
 
 def test_kh_amplitude_other_wavenumber_and_irregular_particles():

@@ -222,6 +222,28 @@ def kh_mode_amplitude(positions, vy, volumes, wavenumber: int = 2) -> float:
     return 2.0 * math.hypot(s / d, c / d)
 
 
+def shear_flow_fluctuation_energy(positions, velocities, masses, bins: int) -> float:
+    """Kinetic energy of the motion about the mean shear flow: sum_i m_i |v_i - <v>(y_i)|^2 / 2, with
+    <v>(y) the mass-weighted mean velocity of the `bins` equal strips in y of the unit box.
+
+    In Kelvin-Helmholtz it holds the seeded mode and any particle noise; set against the mode's own
+    energy it shows noise that a scheme's forces feed (an energy error, or heat turned into motion).
+    """
+    pos = _positions_2d(positions)
+    v = np.asarray(velocities, dtype=float)
+    m = np.asarray(masses, dtype=float).reshape(-1)
+    if v.ndim != 2 or v.shape[0] != pos.shape[0] or m.shape != (pos.shape[0],):
+        raise ValueError(f"velocities must have shape ({pos.shape[0]}, d) and masses ({pos.shape[0]},), "
+                         f"got {v.shape} and {m.shape}")
+    if int(bins) != bins or bins < 1:
+        raise ValueError(f"bins must be a positive integer, got {bins!r}")
+    strip = np.clip((np.mod(pos[:, 1], 1.0) * bins).astype(int), 0, bins - 1)
+    strip_mass = np.bincount(strip, m, bins)
+    mean = np.stack([np.bincount(strip, m * v[:, k], bins) for k in range(v.shape[1])], axis=1)
+    mean /= np.where(strip_mass > 0.0, strip_mass, 1.0)[:, None]
+    return float(0.5 * np.sum(m * np.sum((v - mean[strip]) ** 2, axis=1)))
+
+
 def fit_growth_rate(times, amplitudes, t_min: float, t_max: float) -> float:
     """Least-squares slope of ln(M) against t for t_min <= t <= t_max (the e-folding rate)."""
     t = np.asarray(times, dtype=float).reshape(-1)

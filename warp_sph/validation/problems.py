@@ -34,6 +34,7 @@ from ..analysis.profiles import (
     kh_mode_amplitude,
     noh_shock_speed,
     noh_solution,
+    shear_flow_fluctuation_energy,
 )
 from ..analysis.sedov import SedovSolution
 from ..analysis.self_gravity import (
@@ -502,22 +503,27 @@ def validate_kelvin_helmholtz(resolutions=None, device=None, quick: bool = False
     for n in resolutions:
         run_overrides = [f"scene.resolution={n}", f"time.t_end={t_stop}"] + list(overrides)
         _log(log, f"  {problem}: resolution {n}")
-        times, amplitudes = [], []
+        times, amplitudes, thermal, fluctuation = [], [], [], []
         kept = snapshots.setdefault(n, {})
 
         def sample(sim):
             pos = sim.get("position")
             density = sim.get("density")
+            velocity = sim.get("velocity")
             vol = sim.get("mass") / density
             times.append(float(sim.time))
-            amplitudes.append(kh_mode_amplitude(pos, sim.get("velocity")[:, 1], vol,
+            amplitudes.append(kh_mode_amplitude(pos, velocity[:, 1], vol,
                                                 wavenumber=sim.scene.config.scene.wavenumber))
+            # The energy budget: heat turned into motion about the shear flow is noise, not the mode.
+            thermal.append(sim.totals()["thermal_energy"])
+            fluctuation.append(shear_flow_fluctuation_energy(pos, velocity, sim.get("mass"), max(1, n // 2)))
             if round(float(sim.time), 12) in keep:
                 kept[float(sim.time)] = (pos.astype(np.float32), density.astype(np.float32))
 
         sim, record = _run(config, run_overrides, device, sorted(set(checkpoints) | {t for t in keep if t <= t_stop}),
                            on_checkpoint=sample)
-        record.update(resolution=n, times=times, amplitudes=amplitudes,
+        record.update(resolution=n, times=times, amplitudes=amplitudes, thermal_energy=thermal,
+                      fluctuation_energy=fluctuation,
                       amplitude_start=amplitudes[0] if amplitudes else math.nan,
                       amplitude_end=amplitudes[-1] if record["finite"] and amplitudes else math.nan)
         try:
@@ -633,7 +639,8 @@ def validate_rayleigh_taylor(resolutions=None, device=None, quick: bool = False,
         info = sim.scene.info
         theory = rt_linear_growth_rate(info["profile"]["density"], info["wavenumber"], info["g0"],
                                        *info["gas_column"])
-        record.update(resolution=n, times=times, amplitudes=amplitudes, theory=theory,
+        record.update(resolution=n, times=times, amplitudes=amplitudes, thermal_energy=thermal,
+                      fluctuation_energy=fluctuation, theory=theory,
                       sharp_theory=info["sharp_growth_rate"],
                       amplitude_start=amplitudes[0] if amplitudes else math.nan)
         if record["finite"] and len(amplitudes) >= 3:
