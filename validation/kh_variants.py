@@ -91,7 +91,8 @@ def main():
                   # about the mean shear flow (mode + noise): the IA's noise budget (validation/RESULTS.md).
                   "thermal_loss": {f"{t:.1f}": run["thermal_energy"][0] - e for t, e in
                                    zip(run["times"], run["thermal_energy"])},
-                  "fluctuation_energy": {f"{t:.1f}": e for t, e in zip(run["times"], run["fluctuation_energy"])}}
+                  "fluctuation_gain": {f"{t:.1f}": e - run["fluctuation_energy"][0] for t, e in
+                                       zip(run["times"], run["fluctuation_energy"])}}
         lines.append(json.dumps(record))
         path.write_text("\n".join(lines) + "\n")
         m = record["M"]
