@@ -52,8 +52,9 @@ def test_two_lattices_remain_available():
 @pytest.mark.slow
 def test_the_shipped_scheme_rolls_up_at_the_reference_pace():
     # McNally et al. (2012): M(1.0) = 0.0475, M(1.5) = 0.148, so M(1.5) / M(1.0) = 3.12 in the
-    # non-linear roll-up. At 32^2 the shipped scheme gives 0.0430 / 0.136 (ratio 3.17); with the kernel
-    # gradient instead of the integral approximation the roll-up stalls: 0.0507 / 0.105 (ratio 2.07).
+    # non-linear roll-up. At 32^2 (the interface width 0.025 is below the particle spacing) the shipped
+    # scheme gives 0.0421 / 0.125 (ratio 2.97; 0.147 at 128^2); with the kernel gradient instead of the
+    # integral approximation the roll-up stalls: 0.0507 / 0.105 (ratio 2.07).
     from warp_sph import Simulation
     from warp_sph.analysis.profiles import kh_mode_amplitude
 
@@ -63,5 +64,22 @@ def test_the_shipped_scheme_rolls_up_at_the_reference_pace():
         sim.advance_to(t)
         amplitude[t] = kh_mode_amplitude(sim.get("position"), sim.get("velocity")[:, 1],
                                          sim.get("mass") / sim.get("density"), wavenumber=2)
-    assert abs(amplitude[1.5] / 0.148 - 1) < 0.15, amplitude
+    assert abs(amplitude[1.5] / 0.148 - 1) < 0.2, amplitude
     assert abs(amplitude[1.5] / amplitude[1.0] / 3.12 - 1) < 0.15, amplitude
+
+
+@pytest.mark.slow
+def test_the_shipped_scheme_turns_little_heat_into_noise():
+    # Inviscid KH in the linear phase: the thermal energy should not change. The IA pressure force is
+    # not the gradient of the SPH energy, so on the sheared lattice it can turn heat into particle
+    # noise (the entropy pays: gradient.py). With ~28 neighbours (eta 1.0) it does so at a rate that
+    # does not fall with resolution (3.2e-4 of the heat by t = 0.4 at 64^2, 4.8e-4 at 128^2), and the
+    # late roll-up runs ahead (M(1.5) 0.168 at 192^2); the shipped eta 1.2 loses 3.3e-5 at 64^2 (and
+    # 1.6e-6 at 128^2). The kernel gradient only heats (viscosity).
+    from warp_sph import Simulation
+
+    sim = Simulation.from_config(CONFIGS / "kelvin_helmholtz.toml", overrides=["scene.resolution=64"], device="cpu")
+    heat = sim.totals()["thermal_energy"]
+    sim.advance_to(0.4)
+    lost = (heat - sim.totals()["thermal_energy"]) / heat
+    assert lost < 1.0e-4, lost
