@@ -639,8 +639,7 @@ def validate_rayleigh_taylor(resolutions=None, device=None, quick: bool = False,
         info = sim.scene.info
         theory = rt_linear_growth_rate(info["profile"]["density"], info["wavenumber"], info["g0"],
                                        *info["gas_column"])
-        record.update(resolution=n, times=times, amplitudes=amplitudes, thermal_energy=thermal,
-                      fluctuation_energy=fluctuation, theory=theory,
+        record.update(resolution=n, times=times, amplitudes=amplitudes, theory=theory,
                       sharp_theory=info["sharp_growth_rate"],
                       amplitude_start=amplitudes[0] if amplitudes else math.nan)
         if record["finite"] and len(amplitudes) >= 3:
