@@ -473,7 +473,9 @@ def validate_kelvin_helmholtz(resolutions=None, device=None, quick: bool = False
 
     overrides: extra dotted config overrides for every run (e.g. another viscosity switch).
     snapshot_times: sample times at which positions and densities are kept in
-    result["plot"]["snapshots"][resolution][t] (for density maps of the roll-up)."""
+    result["plot"]["snapshots"][resolution][t] (for density maps of the roll-up).
+    Each run also keeps, at the same times, its thermal energy and the kinetic energy about the mean
+    shear flow (shear_flow_fluctuation_energy): heat a scheme turns into noise shows in the pair."""
     problem = "kelvin_helmholtz"
     settings = _settings(problem, quick)
     resolutions = tuple(resolutions or settings["resolutions"])
