@@ -4,8 +4,6 @@ import numpy as np
 import pytest
 
 from warp_sph import Simulation
-from warp_sph.physics import gradient
-from warp_sph.smoothing import config as smoothing_config
 
 
 def lattice_in_a_pressure_wave(nx: int, ny: int, gradient_kind: str, eps: float = 0.01):
@@ -82,10 +80,6 @@ def test_a_particle_without_a_full_neighbourhood_keeps_the_kernel_gradient():
     assert np.all(runs["integral"].get("gradient_matrix") == 0.0)
     np.testing.assert_array_equal(runs["integral"].get("acceleration"), runs["kernel"].get("acceleration"))
     assert np.abs(runs["kernel"].get("acceleration")[:, 0]).min() > 0
-
-
-def test_the_option_names_agree():
-    assert gradient.GRADIENTS == smoothing_config.GRADIENTS
 
 
 @pytest.mark.parametrize("kind", ["kernel", "integral"])

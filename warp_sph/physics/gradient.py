@@ -33,7 +33,6 @@ from types import SimpleNamespace
 import warp as wp
 
 from ..precision import scalar_type, tensor_type, vector_type
-from ..smoothing.config import GRADIENTS  # noqa: F401  (the options of smoothing.gradient, defined with its table)
 from .terms import Field, Term
 
 TERM = Term(

@@ -512,13 +512,14 @@ def validate_kelvin_helmholtz(resolutions=None, device=None, quick: bool = False
             pos = sim.get("position")
             density = sim.get("density")
             velocity = sim.get("velocity")
-            vol = sim.get("mass") / density
+            mass = sim.get("mass")
+            vol = mass / density
             times.append(float(sim.time))
             amplitudes.append(kh_mode_amplitude(pos, velocity[:, 1], vol,
                                                 wavenumber=sim.scene.config.scene.wavenumber))
             # The energy budget: heat turned into motion about the shear flow is noise, not the mode.
             thermal.append(sim.totals()["thermal_energy"])
-            fluctuation.append(shear_flow_fluctuation_energy(pos, velocity, sim.get("mass"), max(1, n // 2)))
+            fluctuation.append(shear_flow_fluctuation_energy(pos, velocity, mass, max(1, n // 2)))
             if round(float(sim.time), 12) in keep:
                 kept[float(sim.time)] = (pos.astype(np.float32), density.astype(np.float32))
 
