@@ -18,13 +18,14 @@ LAYERS = {
     "warp_sph.analysis": 0, "warp_sph.io": 0, "warp_sph.progress": 0, "warp_sph.interrupts": 0,
     # numerical building blocks
     "warp_sph.space": 1, "warp_sph.smoothing": 1, "warp_sph.neighbors": 1, "warp_sph.physics.terms": 1,
+    "warp_sph.state": 1,  # the state layer: Field declarations and the arrays they lay out
     "warp_sph.analysis.render": 1,  # SPH interpolation onto pixels uses the smoothing kernels
     "warp_sph.input_checks": 1,  # degenerate input: the particles against the smoothing kernel
     # terms: each owns its config table, parameters, fields and wp.funcs
     "warp_sph.physics.eos": 2, "warp_sph.physics.viscosity": 2, "warp_sph.physics.conductivity": 2,
     "warp_sph.physics.smoothing_length": 2, "warp_sph.physics.gravity": 2,
     # the engine: state, the translation, the sweeps, the integrator
-    "warp_sph.state": 3, "warp_sph.physics": 3, "warp_sph.parallel": 3, "warp_sph.integrators": 3, "warp_sph.diagnostics": 3,
+    "warp_sph.physics": 3, "warp_sph.parallel": 3, "warp_sph.integrators": 3, "warp_sph.diagnostics": 3,
     "warp_sph.budget": 3,
     "warp_sph.engine": 4, "warp_sph.devices": 4,
     # scenes make particles (they may evaluate the engine, never the reverse)

@@ -10,13 +10,56 @@ Shapes: N particles, d the dimension; "vector" fields have d components.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Any, Callable
 
 import numpy as np
 import warp as wp
 
-from .physics.terms import Field
 from .precision import numpy_dtype, scalar_type, tensor_type, vector_type
+
+FIELD_KINDS = ("vector", "scalar", "int", "tensor")
+
+SWEEPS = ("density", "forces")
+"""The neighbour sweeps of one evaluation, in the order they run (physics/solver.py: HydroSolver.evaluate)."""
+
+
+@dataclass(frozen=True)
+class Field:
+    """A per-particle array of the state: `kind` "vector" (d components), "scalar", "int" or "tensor"
+    (d x d, row-major in a d^2-component vector: the halo records and checkpoints handle vectors)."""
+
+    name: str
+    kind: str
+    doc: str
+    """What it holds, with its unit."""
+    persistent: bool = False
+    """It carries information across a step: reordered with the particles, kept in the last-good copy."""
+    rk2_start: bool = False
+    """RK2 keeps a copy at the start of the step (`start_<name>`) and integrates it from there."""
+    saved: bool = True
+    """Written to checkpoints (`state/<name>`); False for values every evaluation recomputes anyway."""
+    when: Callable[[Any], bool] = field(default=lambda key: True, compare=False, repr=False)
+    """Allocated when `when(key)` holds for the owning term's compile key."""
+    initial: Callable[[Any], float] | None = field(default=None, compare=False, repr=False)
+    """Initial value from the owning term's config table (None: zero or set from the initial conditions)."""
+    neighbours: str | None = None
+    """The first sweep that reads this field of a neighbour j (`field[j]` in a pair loop): "density" or
+    "forces" (SWEEPS); None if sweeps read it of particle i only. On several processes the ghosts'
+    copies are refreshed by a halo exchange right before that sweep (warp_sph/parallel/distributed.py):
+    the state read of neighbours before the density sweep (position, mass, velocity), and before the
+    force sweep what the density sweep computes and the force sweep reads of j (density, pressure,
+    h with adaptive h, Omega, the switches' div v ...). A field a sweep reads of j but that is missing
+    this declaration reads stale ghost values on several processes (tests/parallel compares against
+    one process)."""
+
+    def __post_init__(self):
+        if self.kind not in FIELD_KINDS:
+            raise ValueError(f"field {self.name!r}: kind {self.kind!r} must be one of {', '.join(FIELD_KINDS)}")
+        if self.neighbours is not None and self.neighbours not in SWEEPS:
+            raise ValueError(f"field {self.name!r}: neighbours = {self.neighbours!r} must be None or one of "
+                             f"{', '.join(SWEEPS)}")
+
 
 CORE_FIELDS = (
     Field("position", "vector", "position [length]", persistent=True, rk2_start=True, neighbours="density"),

@@ -18,7 +18,7 @@ from warp_sph.config import load_config
 from warp_sph.parallel import SerialComm
 from warp_sph.parallel.distributed import halo_fields, share_of
 from warp_sph.physics.spec import TERMS, plan_run
-from warp_sph.physics.terms import SWEEPS
+from warp_sph.state import SWEEPS
 from warp_sph.scenes import build_scene
 from warp_sph.state import CORE_FIELDS, ENTROPY_RATE, FROZEN, ParticleState, StateLayout
 

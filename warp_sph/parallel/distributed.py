@@ -33,7 +33,7 @@ import time as wallclock
 import numpy as np
 import warp as wp
 
-from ..physics.terms import SWEEPS
+from ..state import SWEEPS
 from ..precision import vector_type
 from ..space import space_functions
 from .decomposition import REBALANCE_THRESHOLD, CellGrid, Decomposition, build_decomposition, needs_rebalance

@@ -35,7 +35,8 @@ from pydantic import model_validator
 
 from ..precision import scalar_type
 from ..schema import Table, at_least, invalid, option, positive
-from .terms import Field, Term
+from ..state import Field
+from .terms import Term
 
 SIGNALS = ("pressure", "velocity")
 SWITCHES = ("none", "laplacian")

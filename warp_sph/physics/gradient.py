@@ -33,7 +33,8 @@ from types import SimpleNamespace
 import warp as wp
 
 from ..precision import scalar_type, tensor_type, vector_type
-from .terms import Field, Term
+from ..state import Field
+from .terms import Term
 
 TERM = Term(
     name="integral_gradient",

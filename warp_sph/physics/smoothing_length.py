@@ -26,7 +26,8 @@ import functools
 import warp as wp
 
 from ..precision import scalar_type
-from .terms import Field, Term
+from ..state import Field
+from .terms import Term
 
 UNCONVERGED, AT_CAP = 0, 1
 """Indices of the smoothing-length solver's status counters (int32, read between batches)."""

@@ -40,7 +40,8 @@ import warp as wp
 
 from ..precision import scalar_type, tensor_type
 from ..schema import Table, at_least, option, positive
-from .terms import Field, Term
+from ..state import Field
+from .terms import Term
 
 VISCOSITY_MODELS = ("monaghan_gingold", "signal_velocity")
 RECONSTRUCTIONS = ("none", "limited")

@@ -25,7 +25,8 @@ from pydantic import model_validator
 
 from ...precision import scalar_type, vector_type
 from ...schema import ConfigError, Table, in_range, invalid, option, positive
-from ..terms import Field, Term
+from ...state import Field
+from ..terms import Term
 
 EXTERNAL_FIELDS = ("none", "uniform", "point_mass")
 SOFTENING_KINDS = ("plummer", "kernel")
