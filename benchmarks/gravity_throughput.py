@@ -30,7 +30,6 @@ import warp as wp
 
 
 from warp_sph.physics.gravity import GravityConfig, GravitySolver  # noqa: E402
-from warp_sph.physics.gravity.shared import gravity_key  # noqa: E402
 from warp_sph.physics.gravity.direct import sampled_direct_kernel  # noqa: E402
 from warp_sph.precision import numpy_dtype, scalar_type, vector_type  # noqa: E402
 
@@ -75,7 +74,7 @@ def timed(fn, repeats):
 
 def solver(method, theta, precision, count, device, d=3):
     table = GravityConfig(self_gravity=True, method=method, opening_angle=theta, softening=SOFTENING)
-    return GravitySolver(table, gravity_key(table), d, precision, device, count)
+    return GravitySolver.from_table(table, d, precision, device, count)
 
 
 def reference_at(samples, state, precision, device):

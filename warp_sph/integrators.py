@@ -17,6 +17,7 @@ This module owns the `[integrator]` and `[time]` tables.
 import functools
 import math
 import warnings
+from dataclasses import dataclass
 
 import numpy as np
 import warp as wp
@@ -24,7 +25,7 @@ import warp as wp
 from .precision import scalar_type, vector_type
 from .schema import REQUIRED, Table, in_range, option, positive
 from .space import space_functions
-from .state import ParticleState
+from .state import Field, ParticleState
 
 INTEGRATORS = ("leapfrog", "rk2")
 
@@ -116,41 +117,121 @@ def _time_step_kernels(precision: str):
     return reduce_cfl_time_step, choose_time_step, advance_clock
 
 
+@dataclass(frozen=True)
+class Evolution:
+    """What a run's steps do besides moving the particles, read from the state's Field declarations:
+    the fields advanced with their rates (Field.integrated), the fields copied at the start of a step
+    (Field.kept_from) and the RK2 start copies of fields that are not integrated."""
+
+    integrated: tuple[tuple[Field, bool], ...]
+    """Each integrated field, and whether its `raised_to` field is allocated."""
+    kept: tuple[Field, ...]
+    copied_at_start: tuple[str, ...]
+    """RK2: fields copied to start_<name> that are neither moved nor integrated."""
+
+    @classmethod
+    def of(cls, layout) -> "Evolution":
+        integrated = tuple((f, f.integrated.raised_to is not None and layout.has(f.integrated.raised_to))
+                           for f in layout.fields if f.integrated is not None and layout.has(f.integrated.rate))
+        names = {f.name for f, _ in integrated} | {"position", "velocity"}
+        copied = tuple(f.name for f in layout.fields if f.rk2_start and f.name not in names
+                       and layout.has(f"start_{f.name}"))
+        return cls(integrated, tuple(f for f in layout.fields if f.kept_from is not None), copied)
+
+    @property
+    def flags(self) -> tuple[tuple[bool, bool], ...]:
+        """(bounded, raised) of each integrated field: what the generated updates compile in."""
+        return tuple((f.integrated.bounded, raised) for f, raised in self.integrated)
+
+
 @functools.cache
-def _update_kernels(spec, has_entropy_rate: bool):
-    """Kick/drift and RK2 stage kernels for a PhysicsSpec. A time-dependent viscosity alpha and the
-    conductivity switch's alpha_u are integrated like the entropy and kept within their ranges."""
+def _integrated_arrays_type(precision: str):
+    scalar = scalar_type(precision)
+
+    @wp.struct
+    class IntegratedArrays:
+        """One integrated field's arrays and bounds (an array of these is what the updates loop over)."""
+
+        value: wp.array(dtype=scalar)
+        rate: wp.array(dtype=scalar)
+        start: wp.array(dtype=scalar)
+        raised_to: wp.array(dtype=scalar)
+        lower: scalar
+        upper: scalar
+
+    return IntegratedArrays
+
+
+@functools.cache
+def _update_kernels(spec, flags: tuple[tuple[bool, bool], ...]):
+    """Kick/drift and RK2 stage kernels for a PhysicsSpec and the integrated fields' `flags`
+    (Evolution.flags); the fields' arrays come in an array of IntegratedArrays in the same order."""
     scalar = scalar_type(spec.precision)
-    has_alpha = spec.viscosity is not None and spec.viscosity.time_dependent_alpha
-    has_alpha_u = spec.conductivity is not None and spec.conductivity.switched
-    # Cullen-Dehnen: alpha jumps up to the sweep's alpha_local, then decays; the step keeps the
-    # acceleration its trigger reads next (so an extra evaluation, e.g. for output, changes nothing).
-    cullen_dehnen = spec.viscosity is not None and spec.viscosity.cullen_dehnen
-
-    @wp.func
-    def advanced(value: scalar, rate: scalar, step: scalar, lo: scalar, hi: scalar):
-        """A switch's value after `step` of its rate, kept within [lo, hi]."""
-        return wp.clamp(value + rate * step, lo, hi)
-
-    @wp.func
-    def raised(alpha: scalar, alpha_local: scalar):
-        if wp.static(cullen_dehnen):
-            return wp.max(alpha, alpha_local)
-        return alpha
     vec = vector_type(spec.dimension, spec.precision)
+    arrays_type = _integrated_arrays_type(spec.precision)
     _, wrap = space_functions(spec.dimension, spec.precision, spec.periodic)
     frozen_particles = spec.frozen_particles
     half = scalar(0.5)
 
+    # One wp.func per integrated field, chained: Warp hashes a function's closure constants and the
+    # functions it calls, so each set of flags gets its own kernels (a wp.static loop over a tuple
+    # of flags would be resolved only at code generation, after the kernel cache key is taken).
+    def field_update(bounded: bool, raised: bool, from_start: bool):
+        @wp.func
+        def update(f: arrays_type, i: int, step: scalar):
+            """value = (value, or its start copy, raised to its trigger) + rate step, within its bounds."""
+            if wp.static(from_start):
+                value = f.start[i]
+            else:
+                value = f.value[i]
+            if wp.static(raised):
+                value = wp.max(value, f.raised_to[i])
+            value = value + f.rate[i] * step
+            if wp.static(bounded):
+                value = wp.clamp(value, f.lower, f.upper)
+            f.value[i] = value
+
+        return update
+
+    def start_copy(raised: bool):
+        @wp.func
+        def keep(f: arrays_type, i: int, step: scalar):
+            """RK2: start = value (raised to its trigger), the base of the corrector."""
+            value = f.value[i]
+            if wp.static(raised):
+                value = wp.max(value, f.raised_to[i])
+            f.start[i] = value
+
+        return keep
+
+    @wp.func
+    def nothing(fields: wp.array(dtype=arrays_type), i: int, step: scalar):
+        return
+
+    def chain(functions):
+        """A wp.func applying functions[k] to fields[k], k = 0, 1, ..."""
+        rest = nothing
+        for index in reversed(range(len(functions))):
+            rest = link(functions[index], rest, index)
+        return rest
+
+    def link(first, rest, index: int):
+        @wp.func
+        def apply(fields: wp.array(dtype=arrays_type), i: int, step: scalar):
+            first(fields[index], i, step)
+            rest(fields, i, step)
+
+        return apply
+
+    advance = chain([field_update(b, r, False) for b, r in flags])
+    advance_from_start = chain([field_update(b, r, True) for b, r in flags])
+    keep_start_values = chain([start_copy(r) for _, r in flags])
+
     @wp.kernel(module="unique", enable_backward=False)
     def kick_drift(
         clock: wp.array(dtype=wp.float64), box_lower: vec, box_length: vec,
-        acceleration: wp.array(dtype=vec), entropy_rate: wp.array(dtype=scalar), frozen: wp.array(dtype=wp.int32),
-        position: wp.array(dtype=vec), velocity: wp.array(dtype=vec), entropy: wp.array(dtype=scalar),
-        alpha_rate: wp.array(dtype=scalar), alpha: wp.array(dtype=scalar), alpha_min: scalar, alpha_max: scalar,
-        alpha_local: wp.array(dtype=scalar), previous_acceleration: wp.array(dtype=vec),
-        alpha_u_rate: wp.array(dtype=scalar), alpha_u: wp.array(dtype=scalar), alpha_u_min: scalar,
-        alpha_u_max: scalar,
+        acceleration: wp.array(dtype=vec), frozen: wp.array(dtype=wp.int32), fields: wp.array(dtype=arrays_type),
+        position: wp.array(dtype=vec), velocity: wp.array(dtype=vec),
     ):
         i = wp.tid()
         dt = scalar(clock[DT])
@@ -158,28 +239,17 @@ def _update_kernels(spec, has_entropy_rate: bool):
         if wp.static(frozen_particles):
             moving = frozen[i] == 0
         v = velocity[i]
-        if wp.static(cullen_dehnen):
-            previous_acceleration[i] = acceleration[i]
         if moving:
             v = v + acceleration[i] * (half * dt)
             velocity[i] = v
-            if wp.static(has_entropy_rate):
-                entropy[i] = entropy[i] + entropy_rate[i] * (half * dt)
-            if wp.static(has_alpha):
-                alpha[i] = advanced(raised(alpha[i], alpha_local[i]), alpha_rate[i], half * dt, alpha_min, alpha_max)
-            if wp.static(has_alpha_u):
-                alpha_u[i] = advanced(alpha_u[i], alpha_u_rate[i], half * dt, alpha_u_min, alpha_u_max)
+            advance(fields, i, half * dt)
         position[i] = wrap(position[i] + v * dt, box_lower, box_length)
 
     @wp.kernel(module="unique", enable_backward=False)
     def kick(
         clock: wp.array(dtype=wp.float64),
-        acceleration: wp.array(dtype=vec), entropy_rate: wp.array(dtype=scalar), frozen: wp.array(dtype=wp.int32),
-        velocity: wp.array(dtype=vec), entropy: wp.array(dtype=scalar),
-        alpha_rate: wp.array(dtype=scalar), alpha: wp.array(dtype=scalar), alpha_min: scalar, alpha_max: scalar,
-        alpha_local: wp.array(dtype=scalar), previous_acceleration: wp.array(dtype=vec),
-        alpha_u_rate: wp.array(dtype=scalar), alpha_u: wp.array(dtype=scalar), alpha_u_min: scalar,
-        alpha_u_max: scalar,
+        acceleration: wp.array(dtype=vec), frozen: wp.array(dtype=wp.int32), fields: wp.array(dtype=arrays_type),
+        velocity: wp.array(dtype=vec),
     ):
         i = wp.tid()
         dt = scalar(clock[DT])
@@ -188,23 +258,14 @@ def _update_kernels(spec, has_entropy_rate: bool):
             moving = frozen[i] == 0
         if moving:
             velocity[i] = velocity[i] + acceleration[i] * (half * dt)
-            if wp.static(has_entropy_rate):
-                entropy[i] = entropy[i] + entropy_rate[i] * (half * dt)
-            if wp.static(has_alpha):
-                alpha[i] = advanced(raised(alpha[i], alpha_local[i]), alpha_rate[i], half * dt, alpha_min, alpha_max)
-            if wp.static(has_alpha_u):
-                alpha_u[i] = advanced(alpha_u[i], alpha_u_rate[i], half * dt, alpha_u_min, alpha_u_max)
+            advance(fields, i, half * dt)
 
     @wp.kernel(module="unique", enable_backward=False)
     def rk2_predict(
         clock: wp.array(dtype=wp.float64), box_lower: vec, box_length: vec,
-        acceleration: wp.array(dtype=vec), entropy_rate: wp.array(dtype=scalar), frozen: wp.array(dtype=wp.int32),
-        position: wp.array(dtype=vec), velocity: wp.array(dtype=vec), entropy: wp.array(dtype=scalar),
-        start_position: wp.array(dtype=vec), start_velocity: wp.array(dtype=vec), start_entropy: wp.array(dtype=scalar),
-        alpha_rate: wp.array(dtype=scalar), alpha: wp.array(dtype=scalar), alpha_min: scalar, alpha_max: scalar,
-        alpha_local: wp.array(dtype=scalar), previous_acceleration: wp.array(dtype=vec),
-        alpha_u_rate: wp.array(dtype=scalar), alpha_u: wp.array(dtype=scalar), alpha_u_min: scalar,
-        alpha_u_max: scalar, start_alpha: wp.array(dtype=scalar), start_alpha_u: wp.array(dtype=scalar),
+        acceleration: wp.array(dtype=vec), frozen: wp.array(dtype=wp.int32), fields: wp.array(dtype=arrays_type),
+        position: wp.array(dtype=vec), velocity: wp.array(dtype=vec),
+        start_position: wp.array(dtype=vec), start_velocity: wp.array(dtype=vec),
     ):
         i = wp.tid()
         dt = scalar(clock[DT])
@@ -212,36 +273,21 @@ def _update_kernels(spec, has_entropy_rate: bool):
         v = velocity[i]
         start_position[i] = x
         start_velocity[i] = v
-        start_entropy[i] = entropy[i]
-        if wp.static(has_alpha):
-            start_alpha[i] = raised(alpha[i], alpha_local[i])
-        if wp.static(has_alpha_u):
-            start_alpha_u[i] = alpha_u[i]
-        if wp.static(cullen_dehnen):
-            previous_acceleration[i] = acceleration[i]
+        keep_start_values(fields, i, dt)
         moving = True
         if wp.static(frozen_particles):
             moving = frozen[i] == 0
         position[i] = wrap(x + v * (half * dt), box_lower, box_length)
         if moving:
             velocity[i] = v + acceleration[i] * (half * dt)
-            if wp.static(has_entropy_rate):
-                entropy[i] = entropy[i] + entropy_rate[i] * (half * dt)
-            if wp.static(has_alpha):
-                alpha[i] = advanced(raised(alpha[i], alpha_local[i]), alpha_rate[i], half * dt, alpha_min, alpha_max)
-            if wp.static(has_alpha_u):
-                alpha_u[i] = advanced(alpha_u[i], alpha_u_rate[i], half * dt, alpha_u_min, alpha_u_max)
+            advance(fields, i, half * dt)
 
     @wp.kernel(module="unique", enable_backward=False)
     def rk2_correct(
         clock: wp.array(dtype=wp.float64), box_lower: vec, box_length: vec,
-        acceleration: wp.array(dtype=vec), entropy_rate: wp.array(dtype=scalar), frozen: wp.array(dtype=wp.int32),
-        position: wp.array(dtype=vec), velocity: wp.array(dtype=vec), entropy: wp.array(dtype=scalar),
-        start_position: wp.array(dtype=vec), start_velocity: wp.array(dtype=vec), start_entropy: wp.array(dtype=scalar),
-        alpha_rate: wp.array(dtype=scalar), alpha: wp.array(dtype=scalar), alpha_min: scalar, alpha_max: scalar,
-        alpha_local: wp.array(dtype=scalar), previous_acceleration: wp.array(dtype=vec),
-        alpha_u_rate: wp.array(dtype=scalar), alpha_u: wp.array(dtype=scalar), alpha_u_min: scalar,
-        alpha_u_max: scalar, start_alpha: wp.array(dtype=scalar), start_alpha_u: wp.array(dtype=scalar),
+        acceleration: wp.array(dtype=vec), frozen: wp.array(dtype=wp.int32), fields: wp.array(dtype=arrays_type),
+        position: wp.array(dtype=vec), velocity: wp.array(dtype=vec),
+        start_position: wp.array(dtype=vec), start_velocity: wp.array(dtype=vec),
     ):
         i = wp.tid()
         dt = scalar(clock[DT])
@@ -252,12 +298,7 @@ def _update_kernels(spec, has_entropy_rate: bool):
         position[i] = wrap(start_position[i] + v_mid * dt, box_lower, box_length)
         if moving:
             velocity[i] = start_velocity[i] + acceleration[i] * dt
-            if wp.static(has_entropy_rate):
-                entropy[i] = start_entropy[i] + entropy_rate[i] * dt
-            if wp.static(has_alpha):
-                alpha[i] = advanced(raised(start_alpha[i], alpha_local[i]), alpha_rate[i], dt, alpha_min, alpha_max)
-            if wp.static(has_alpha_u):
-                alpha_u[i] = advanced(start_alpha_u[i], alpha_u_rate[i], dt, alpha_u_min, alpha_u_max)
+            advance_from_start(fields, i, dt)
 
     return kick_drift, kick, rk2_predict, rk2_correct
 
@@ -265,8 +306,9 @@ def _update_kernels(spec, has_entropy_rate: bool):
 class Integrator:
     """Advances a ParticleState with one HydroSolver; `scheme` is "leapfrog" or "rk2".
 
-    `time` is the [time] table (cfl, dt); a time-dependent viscosity alpha is clamped to the
-    viscosity parameters' [alpha_min, alpha].
+    `time` is the [time] table (cfl, dt). Besides moving the particles, a step advances the fields
+    that the state's Field declarations mark as integrated (with their rates, within their bounds)
+    and copies the kept ones: the integrator names no term.
     """
 
     def __init__(self, scheme: str, solver, state: ParticleState, time: TimeConfig, sort_interval: int = 0,
@@ -286,14 +328,10 @@ class Integrator:
         self.box_lower = vec(*solver.domain.lower)
         self.box_length = vec(*solver.domain.lengths)
         self._reduce_dt, self._choose_dt, self._advance = _time_step_kernels(spec.precision)
-        self._kick_drift, self._kick, self._predict, self._correct = _update_kernels(
-            spec, state.entropy_rate is not None
-        )
-        scalar = scalar_type(spec.precision)
-        viscosity = solver.params.viscosity
-        self._alpha_range = [scalar(viscosity.alpha_min), scalar(viscosity.alpha)]
-        conductivity = solver.params.conductivity
-        self._alpha_u_range = [scalar(conductivity.alpha_min), scalar(conductivity.alpha)]
+        self.evolution = Evolution.of(state.layout)
+        self._kick_drift, self._kick, self._predict, self._correct = _update_kernels(spec, self.evolution.flags)
+        self._integrated_arrays = None
+        self._integrated_key = None
         self.reduce_time_step = None
         """On several processes: makes the dt candidate (a float64 device array) the minimum over all
         of them, between the local reduction and the choice of dt (None in one process)."""
@@ -331,12 +369,39 @@ class Integrator:
         """The neighbour grid changed between steps: derived fields are stale, the kick's inputs are not."""
         self._derived_current = False
 
-    @property
-    def _alpha_args(self) -> list:
-        # Looked up at each launch: the state's arrays are replaced when it grows.
-        return ([self.state.alpha_rate, self.state.alpha] + self._alpha_range
-                + [self.state.alpha_local, self.state.previous_acceleration]
-                + [self.state.conduction_alpha_rate, self.state.conduction_alpha] + self._alpha_u_range)
+    def _integrated(self) -> wp.array:
+        """The integrated fields' arrays and bounds as the update kernels read them, rebuilt when the
+        state's arrays are replaced (it grows, or particles migrate between the RK2 stages)."""
+        s = self.state
+        arrays = [(getattr(s, f.name), getattr(s, f.integrated.rate), getattr(s, f"start_{f.name}", None),
+                   getattr(s, f.integrated.raised_to) if raised else None) for f, raised in self.evolution.integrated]
+        key = tuple(None if a is None else a.ptr for group in arrays for a in group)
+        if key != self._integrated_key:
+            struct_type = _integrated_arrays_type(self.solver.spec.precision)
+            scalar = scalar_type(self.solver.spec.precision)
+            records = []
+            for (f, _), (value, rate, start, raised_to) in zip(self.evolution.integrated, arrays):
+                record = struct_type()
+                record.value, record.rate = value, rate
+                if start is not None:
+                    record.start = start
+                if raised_to is not None:
+                    record.raised_to = raised_to
+                if f.integrated.bounded:
+                    record.lower = scalar(self._parameter(f.integrated.lower))
+                    record.upper = scalar(self._parameter(f.integrated.upper))
+                records.append(record)
+            self._integrated_arrays = wp.array(records, dtype=struct_type, device=self.device)
+            self._integrated_key = key
+        return self._integrated_arrays
+
+    def _parameter(self, path: str):
+        return functools.reduce(getattr, path.split("."), self.solver.params)
+
+    def _keep_fields(self):
+        """Copy the kept fields (Field.kept_from) at the start of a step."""
+        for f in self.evolution.kept:
+            wp.copy(getattr(self.state, f.name), getattr(self.state, f.kept_from), count=self.state.particle_count)
 
     def set_clock(self, time: float, stop: float):
         self.clock.assign(np.array([time, 0.0, stop, 0.0, 0.0], dtype=np.float64))
@@ -349,12 +414,11 @@ class Integrator:
         if self.sort_interval > 0:
             self.solver.sort_particles(self.state, self._sort_scratch)
         self.solver.evaluate(self.state)
-        viscosity = self.solver.spec.viscosity
-        if viscosity is not None and viscosity.cullen_dehnen:
-            # Its trigger reads the acceleration a step keeps (previous_acceleration): a second
-            # evaluation gives the switch a real d(div v)/dt at t = 0 (alpha starts at alpha_min). A
-            # resumed run overwrites all of this with the checkpoint.
-            wp.copy(self.state.previous_acceleration, self.state.acceleration)
+        if self.evolution.kept:
+            # A kept field's reader (a switch's time derivative: Cullen-Dehnen's d(div v)/dt reads the
+            # acceleration of the step before) gets a real value at t = 0 from a second evaluation.
+            # A resumed run overwrites all of this with the checkpoint.
+            self._keep_fields()
             self.solver.evaluate(self.state)
         self.derived_fields_current = True
 
@@ -432,15 +496,17 @@ class Integrator:
         s = self.state
         if scheme == "leapfrog":
             self._choose_time_step()
+            self._keep_fields()
             wp.launch(self._kick_drift, dim=s.particle_count,
-                      inputs=[self.clock, self.box_lower, self.box_length, s.acceleration, s.entropy_rate, s.frozen],
-                      outputs=[s.position, s.velocity, s.entropy] + self._alpha_args, device=self.device)
+                      inputs=[self.clock, self.box_lower, self.box_length, s.acceleration, s.frozen,
+                              self._integrated()],
+                      outputs=[s.position, s.velocity], device=self.device)
             if sort:
                 self.solver.sort_particles(s, self._sort_scratch)
             self.solver.evaluate(s)
             wp.launch(self._kick, dim=s.particle_count,
-                      inputs=[self.clock, s.acceleration, s.entropy_rate, s.frozen],
-                      outputs=[s.velocity, s.entropy] + self._alpha_args, device=self.device)
+                      inputs=[self.clock, s.acceleration, s.frozen, self._integrated()],
+                      outputs=[s.velocity], device=self.device)
         else:
             if sort:
                 self.solver.sort_particles(s, self._sort_scratch)
@@ -451,17 +517,26 @@ class Integrator:
             def rk2_arguments():
                 # After an evaluation, on several processes, the particles may have migrated (other
                 # counts) into reallocated arrays: look them up again.
-                start = ([s.start_position, s.start_velocity, s.start_entropy] + self._alpha_args
-                         + [s.start_alpha, s.start_conduction_alpha])
-                inputs = [self.clock, self.box_lower, self.box_length, s.acceleration, s.entropy_rate, s.frozen]
-                return inputs, [s.position, s.velocity, s.entropy] + start
+                inputs = [self.clock, self.box_lower, self.box_length, s.acceleration, s.frozen, self._integrated()]
+                return inputs, [s.position, s.velocity, s.start_position, s.start_velocity]
 
+            self._keep_fields()
+            for name in self.evolution.copied_at_start:
+                wp.copy(getattr(s, f"start_{name}"), getattr(s, name), count=s.particle_count)
             inputs, outputs = rk2_arguments()
             wp.launch(self._predict, dim=s.particle_count, inputs=inputs, outputs=outputs, device=self.device)
             self.solver.evaluate(s)
             inputs, outputs = rk2_arguments()
             wp.launch(self._correct, dim=s.particle_count, inputs=inputs, outputs=outputs, device=self.device)
         wp.launch(self._advance, dim=1, inputs=[self.clock, self.steps], device=self.device)
+
+    def _kick_inputs(self) -> list[str]:
+        """What the next leapfrog kick reads of the last evaluation: the accelerations, the rates and
+        triggers of the integrated fields, the signal velocities (dt) and h (the next h solve's start)."""
+        names = ["smoothing_length", "acceleration", "signal_velocity"]
+        for f, raised in self.evolution.integrated:
+            names += [f.integrated.rate] + ([f.integrated.raised_to] if raised else [])
+        return names
 
     def refresh_derived_fields(self):
         """Make density, pressure and sound speed match the state (for output and checks).
@@ -476,10 +551,7 @@ class Integrator:
         if not self.derived_fields_current:
             keep = []
             if self.kick_inputs_pending and self.solver.halo is None:
-                names = ("smoothing_length", "acceleration", "entropy_rate", "alpha_rate", "alpha_local",
-                         "conduction_alpha_rate", "signal_velocity")
-                keep = [(array, wp.clone(array)) for array in (getattr(self.state, n, None) for n in names)
-                        if array is not None]
+                keep = [(array, wp.clone(array)) for array in (getattr(self.state, n) for n in self._kick_inputs())]
             self.solver.evaluate(self.state)
             for array, copy in keep:
                 wp.copy(array, copy)

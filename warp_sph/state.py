@@ -25,6 +25,31 @@ SWEEPS = ("density", "forces")
 
 
 @dataclass(frozen=True)
+class Integrated:
+    """A field that the integrator advances with its rate, value += rate dt, in every kick and RK2
+    stage (warp_sph/integrators.py generates the updates from these declarations). The field is
+    integrated in a run that allocates its `rate` field."""
+
+    rate: str
+    """The field holding d(value)/dt, set by an evaluation."""
+    lower: str | None = None
+    """Dotted path of a runtime parameter in PhysicsParameters ("viscosity.alpha_min"): after each
+    update the value is kept within [lower, upper] (both or neither)."""
+    upper: str | None = None
+    raised_to: str | None = None
+    """A field, where the run allocates it, that the value is raised to before each update,
+    max(value, raised_to): a trigger the evaluation sets (Cullen-Dehnen's alpha_local)."""
+
+    def __post_init__(self):
+        if (self.lower is None) != (self.upper is None):
+            raise ValueError(f"integrated field with rate {self.rate!r}: give both bounds or neither")
+
+    @property
+    def bounded(self) -> bool:
+        return self.lower is not None
+
+
+@dataclass(frozen=True)
 class Field:
     """A per-particle array of the state: `kind` "vector" (d components), "scalar", "int" or "tensor"
     (d x d, row-major in a d^2-component vector: the halo records and checkpoints handle vectors)."""
@@ -43,6 +68,11 @@ class Field:
     """Allocated when `when(key)` holds for the owning term's compile key."""
     initial: Callable[[Any], float] | None = field(default=None, compare=False, repr=False)
     """Initial value from the owning term's config table (None: zero or set from the initial conditions)."""
+    integrated: Integrated | None = None
+    """How a step advances it from its rate (None: the integrator leaves it alone)."""
+    kept_from: str | None = None
+    """The step starts by copying this field into it (before the first kick): the value of another
+    field at the start of the step, such as the acceleration of the previous step."""
     neighbours: str | None = None
     """The first sweep that reads this field of a neighbour j (`field[j]` in a pair loop): "density" or
     "forces" (SWEEPS); None if sweeps read it of particle i only. On several processes the ghosts'
@@ -66,7 +96,7 @@ CORE_FIELDS = (
     Field("velocity", "vector", "velocity [length/time]", persistent=True, rk2_start=True, neighbours="density"),
     Field("mass", "scalar", "particle mass [mass]", persistent=True, neighbours="density"),
     Field("entropy", "scalar", "entropic function A = P / rho^gamma [pressure / density^gamma]", persistent=True,
-          rk2_start=True),
+          rk2_start=True, integrated=Integrated(rate="entropy_rate")),
     # The density sweep reads h of particle i only (and solves it with adaptive h): h_j is first read
     # by the force sweep.
     Field("smoothing_length", "scalar", "smoothing length h [length]", persistent=True, neighbours="forces"),
@@ -153,9 +183,9 @@ class ParticleState:
         vec = vector_type(self.layout.dimension, self.layout.precision)
         scalar = scalar_type(self.layout.precision)
         tensor = tensor_type(self.layout.dimension, self.layout.precision)
-        for field in self.layout.fields:
-            dtype = {"vector": vec, "scalar": scalar, "int": wp.int32, "tensor": tensor}[field.kind]
-            setattr(self, field.name, wp.zeros(capacity, dtype=dtype, device=self.device))
+        for f in self.layout.fields:
+            dtype = {"vector": vec, "scalar": scalar, "int": wp.int32, "tensor": tensor}[f.kind]
+            setattr(self, f.name, wp.zeros(capacity, dtype=dtype, device=self.device))
 
     @property
     def particle_count(self) -> int:

@@ -105,6 +105,11 @@ def _reads(body, name):
     return re.search(r"\(\s*var_" + name + r"\s*,", body) is not None
 
 
+def _members_read(source):
+    """Struct members the generated code takes (the integrated fields' arrays: value, rate, start ...)."""
+    return set(re.findall(r"&\(\(var_\w+\)\.(\w+)\)", source))
+
+
 def test_update_kernels_touch_entropy_only_with_viscosity(sims, device, configs_dir):
     inviscid, viscous = sims["inviscid"], sims["viscous"]
     inviscid.step()
@@ -112,13 +117,18 @@ def test_update_kernels_touch_entropy_only_with_viscosity(sims, device, configs_
     # the update kernels these runs launch (leapfrog: kick-drift, kick; rk2: predict, correct)
     kick_drift, kick = inviscid.integrator._kick_drift, inviscid.integrator._kick
     predict, correct = viscous.integrator._predict, viscous.integrator._correct
-    body = {k: _kernel_body(_generated_source(k, device)) for k in (kick_drift, kick, predict, correct)}
+    source = {k: _generated_source(k, device) for k in (kick_drift, kick, predict, correct)}
+    body = {k: _kernel_body(s) for k, s in source.items()}
+    # The integrated fields come from the Field declarations: the entropy, once its rate exists.
+    assert inviscid.integrator.evolution.integrated == ()
+    assert [f.name for f, _ in viscous.integrator.evolution.integrated] == ["entropy"]
     assert _stores(body[kick_drift]) == {"position", "velocity"}
     assert _stores(body[kick]) == {"velocity"}
-    assert not _reads(body[kick], "entropy_rate") and not _reads(body[kick_drift], "entropy_rate")
-    assert _stores(body[predict]) >= {"position", "velocity", "entropy"}
-    assert _stores(body[correct]) == {"position", "velocity", "entropy"}
-    assert _reads(body[correct], "entropy_rate")
+    assert not _members_read(source[kick]) and not _members_read(source[kick_drift])
+    assert _stores(body[predict]) >= {"position", "velocity"}
+    assert _stores(body[correct]) == {"position", "velocity"}
+    assert {"start", "rate", "value"} <= _members_read(source[correct])
+    assert "raised_to" not in _members_read(source[correct]) and "lower" not in _members_read(source[correct])
     # frozen buffers are a compile-time option too: only a scene with buffers reads the flags
     assert not _reads(body[kick], "frozen") and not _reads(body[correct], "frozen")
     sod = Simulation.from_config(configs_dir / "sod.toml", overrides=["run.device=cpu", "scene.resolution=200"])

@@ -14,7 +14,6 @@ from warp_sph.physics import gravity as gravity_module
 from warp_sph.physics.gravity import solver as gravity_solver
 from warp_sph.physics.gravity import tree as gravity_tree
 from warp_sph.physics.gravity import GravityConfig, GravitySolver
-from warp_sph.physics.gravity.shared import gravity_key
 from warp_sph.precision import numpy_dtype, scalar_type, vector_type
 from warp_sph.simulation import Simulation
 
@@ -51,7 +50,7 @@ def _gravity(positions, masses, method, theta=0.5, softening=0.01, softening_kin
     d = positions.shape[1]
     table = GravityConfig(self_gravity=True, method=method, opening_angle=theta, softening=softening,
                           softening_kind=softening_kind)
-    solver = GravitySolver(table, gravity_key(table), d, precision, "cpu", len(positions))
+    solver = GravitySolver.from_table(table, d, precision, "cpu", len(positions))
     if not quadrupole:
         solver.tree._traverse = gravity_tree.tree_traversal_kernel(d, precision, softening_kind, "none", False)
     state = _state(positions, masses, precision)

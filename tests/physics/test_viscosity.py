@@ -86,6 +86,22 @@ def test_morris_monaghan_alpha_rises_at_the_sod_shock():
     assert np.mean(np.abs(sim.get("density")[window] - rho_exact[window])) < 0.02
 
 
+def test_morris_monaghan_1997_source_rises_above_rosswogs_within_the_declared_bounds():
+    """Without Rosswog's (alpha_max - alpha) factor the source pushes harder at the shock; the alpha
+    Field's declared bounds [alpha_min, alpha] (the integrator's generated clamp) still hold."""
+    sim, x, alpha = sod_with_switch("morris_monaghan_1997", 0.05)
+    _, x_limited, alpha_limited = sod_with_switch("morris_monaghan", 0.05)
+    alpha_max = float(sim.solver.params.viscosity.alpha)  # sod.toml's alpha, 2
+    near_shock = np.abs(x - SOD_SHOCK) < 0.03
+    assert alpha[near_shock].max() > 1.1 * alpha_limited[np.abs(x_limited - SOD_SHOCK) < 0.03].max()
+    assert alpha.max() <= alpha_max and alpha.min() >= 0.05
+    quiet = (x > 0.1) & (x < 0.2)
+    assert alpha[quiet].max() < 0.1
+    rho_exact, _, _ = sim.scene.exact_solution.sample(x, 0.2)
+    window = (x >= 0.1) & (x <= 0.9)
+    assert np.mean(np.abs(sim.get("density")[window] - rho_exact[window])) < 0.02
+
+
 @pytest.mark.parametrize("switch", ["none", "balsara"])
 def test_switch_arrays_only_when_enabled(switch):
     sim = shear_flow(switch, n=8)
@@ -100,10 +116,10 @@ def cullen_dehnen_local_alpha(grad_v, grad_a, c=1.0, h=0.01, alpha_max=2.0):
     """alpha_loc of the Cullen-Dehnen switch's wp.func for given 2D gradients of v and a."""
     import warp as wp
 
-    from warp_sph.physics.viscosity import _parameters_type, cullen_dehnen_functions
+    from warp_sph.physics.viscosity import TERM, cullen_dehnen_functions
 
     functions = cullen_dehnen_functions(2, "float64")
-    params_type = _parameters_type("float64")
+    params_type = TERM.parameters_type(0, "float64")
 
     @wp.kernel(module="unique", enable_backward=False)
     def evaluate(p: params_type, gv: wp.mat22d, ga: wp.mat22d, c: wp.float64, h: wp.float64,

@@ -35,7 +35,7 @@ from pydantic import model_validator
 
 from ..precision import scalar_type
 from ..schema import Table, at_least, invalid, option, positive
-from ..state import Field
+from ..state import Field, Integrated
 from .terms import Term
 
 SIGNALS = ("pressure", "velocity")
@@ -78,26 +78,6 @@ class ConductivitySpec:
         return self.switch != "none"
 
 
-def parameters_type(dimension: int, precision: str):
-    """The wp.struct of the runtime parameters (the same for every dimension)."""
-    return _parameters_type(precision)
-
-
-@functools.cache
-def _parameters_type(precision: str):
-    scalar = scalar_type(precision)
-
-    @wp.struct
-    class ConductivityParameters:
-        alpha: scalar
-        """The coefficient; with a switch, its maximum."""
-        alpha_min: scalar
-        beta: scalar
-        decay: scalar
-
-    return ConductivityParameters
-
-
 def _labels(key: ConductivitySpec) -> list[str]:
     labels = ["artificial_conductivity" if key.signal == "pressure" else f"artificial_conductivity:{key.signal}"]
     if key.switched:
@@ -114,13 +94,14 @@ TERM = Term(
               neighbours="forces"),
         Field("conduction_alpha", "scalar", "conductivity switch: per-particle alpha_u [1]", persistent=True,
               rk2_start=True, neighbours="forces", when=lambda key: key.switched,
+              integrated=Integrated(rate="conduction_alpha_rate", lower="conductivity.alpha_min",
+                                    upper="conductivity.alpha"),
               initial=lambda table: table.alpha_min),
         Field("conduction_alpha_rate", "scalar", "conductivity switch: d alpha_u / dt [1/time]",
               when=lambda key: key.switched),
     ),
-    parameters_type=parameters_type,
-    parameters=lambda table: {"alpha": table.alpha, "alpha_min": table.alpha_min, "beta": table.beta,
-                              "decay": table.decay},
+    table_type=ConductivityConfig,
+    parameters=("alpha", "alpha_min", "beta", "decay"),
     labels=_labels,
     changes_entropy=True,
 )
@@ -159,7 +140,7 @@ def switch_functions(precision: str):
     lap u_i, alpha_rate(params, lap_u, alpha_u, u, v_sig, h) -> d alpha_u / dt, and viscous_cut(alpha_i,
     alpha_j, alpha_max) -> the pairwise limiter in viscous flow."""
     scalar = scalar_type(precision)
-    params_type = _parameters_type(precision)
+    params_type = TERM.parameters_type(0, precision)
     zero = scalar(0.0)
     one = scalar(1.0)
     two = scalar(2.0)

@@ -137,7 +137,7 @@ def density_kernel(spec: PhysicsSpec):
             h_hi = scalar(params.core.h_max)
             drho_dh = scalar(0.0)
             converged = bool(False)
-            for iteration in range(params.adaptive_h.iterations):
+            for iteration in range(params.adaptive_h.max_iterations):
                 rho = zero
                 drho_dh = zero
                 div_sum = zero
@@ -184,7 +184,7 @@ def density_kernel(spec: PhysicsSpec):
                     h_hi = h
                 else:
                     h_lo = h
-                if iteration + 1 < params.adaptive_h.iterations:
+                if iteration + 1 < params.adaptive_h.max_iterations:
                     slope = drho_dh + dim * target / h
                     h_next = h - mismatch / slope
                     if not (h_next > h_lo and h_next < h_hi):

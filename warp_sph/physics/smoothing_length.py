@@ -26,29 +26,12 @@ import functools
 import warp as wp
 
 from ..precision import scalar_type
+from ..smoothing.config import SmoothingConfig
 from ..state import Field
 from .terms import Term
 
 UNCONVERGED, AT_CAP = 0, 1
 """Indices of the smoothing-length solver's status counters (int32, read between batches)."""
-
-
-def parameters_type(dimension: int, precision: str):
-    """The wp.struct of the runtime parameters (the same for every dimension)."""
-    return _parameters_type(precision)
-
-
-@functools.cache
-def _parameters_type(precision: str):
-    scalar = scalar_type(precision)
-
-    @wp.struct
-    class AdaptiveSmoothingParameters:
-        eta: scalar
-        tolerance: scalar
-        iterations: int
-
-    return AdaptiveSmoothingParameters
 
 
 TERM = Term(
@@ -59,8 +42,8 @@ TERM = Term(
                   neighbours="forces"),
             Field("neighbour_h", "scalar", "adaptive h: the largest h_j whose kernel reaches particle i, its force "
                   "query radius / support [length]", saved=False)),
-    parameters_type=parameters_type,
-    parameters=lambda table: {"eta": table.eta, "tolerance": table.tolerance, "iterations": table.max_iterations},
+    table_type=SmoothingConfig,
+    parameters=("eta", "tolerance", "max_iterations"),
     labels=lambda key: ["adaptive_smoothing_length", "grad_h_terms"],
 )
 

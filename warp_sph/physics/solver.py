@@ -22,9 +22,11 @@ from ..initial_conditions import Domain
 from ..state import ParticleState
 from .density import density_kernel
 from .forces import force_kernel
+from .gravity.shared import TERM as gravity_term
 from .gravity.solver import GravitySolver
 from .reach import reach_kernel
 from .smoothing_length import AT_CAP, UNCONVERGED
+from .smoothing_length import TERM as adaptive_h_term
 from .spec import RunPlan, physics_parameters
 
 H_HEADROOM = 1.3
@@ -52,7 +54,8 @@ class HydroSolver:
         self.configured_cells_per_radius = cells_per_radius
         self.cells_per_radius = cells_per_radius
         """Cells per interaction radius of the current grid (adaptive h may choose finer ones)."""
-        self.eta = float(plan.config.smoothing.eta)
+        # eta sizes the grid's cells for the adaptive-h distribution (cells_for_h_range).
+        self.eta = float(plan.parameter_values(adaptive_h_term)["eta"]) if spec.adaptive_h else None
         self.domain = domain
         self.device = device
         self.particle_count = particle_count
@@ -80,8 +83,8 @@ class HydroSolver:
         # Gravity: nothing compiled, nothing launched without its table.
         self.gravity = None
         if spec.gravity is not None:
-            self.gravity = GravitySolver(plan.config.physics.gravity, spec.gravity, spec.dimension, spec.precision,
-                                         device, particle_count)
+            self.gravity = GravitySolver(self.params.gravity, plan.parameter_values(gravity_term), spec.gravity,
+                                         spec.dimension, spec.precision, device, particle_count)
         self.h_status = wp.zeros(2, dtype=wp.int32, device=device)
         self._h_max_buffer = wp.zeros(1, dtype=wp.float64, device=device)
         self._h_counts = wp.zeros(H_BINS, dtype=wp.int32, device=device) if spec.adaptive_h else None

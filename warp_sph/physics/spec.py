@@ -24,7 +24,7 @@ from ..state import CORE_FIELDS, ENTROPY_RATE, FROZEN, StateLayout, start_copy
 from . import conductivity, gradient, smoothing_length, viscosity
 from .gravity import shared as gravity
 from .gravity.shared import GravitySpec
-from .terms import table_of
+from .terms import struct_value, table_of
 from .conductivity import ConductivitySpec
 from .viscosity import ViscositySpec
 
@@ -99,6 +99,10 @@ class RunPlan:
 
     def table(self, term):
         return table_of(self.config, term.table)
+
+    def parameter_values(self, term) -> dict:
+        """A term's runtime parameters as host values (what its struct holds, at full precision)."""
+        return term.parameter_values(self.table(term))
 
 
 def plan_run(config, initial) -> RunPlan:
@@ -184,7 +188,7 @@ def physics_parameters_type(dimension: int, precision: str):
     """A wp.struct of the runtime parameters of the sweeps: `core` and one nested struct per term that has one."""
     members = {"core": core_parameters_type(dimension, precision)}
     for term in TERMS:
-        if term.parameters_type is not None:
+        if term.parameters:
             members[term.name] = term.parameters_type(dimension, precision)
     cls = type("PhysicsParameters", (), {"__annotations__": members, "__module__": __name__,
                                          "__qualname__": "PhysicsParameters"})
@@ -201,12 +205,12 @@ def physics_parameters(plan: RunPlan, domain):
     params.core.box_lower = vec(*domain.lower)
     params.core.box_length = vec(*domain.lengths)
     for term in TERMS:
-        if term.parameters_type is None or not spec.enabled(term):
+        if not term.parameters or not spec.enabled(term):
             continue
         struct = getattr(params, term.name)
         types = term.parameters_type(spec.dimension, spec.precision).vars
-        for name, value in term.parameters(plan.table(term)).items():
-            setattr(struct, name, types[name].type(value))
+        for name, value in plan.parameter_values(term).items():
+            setattr(struct, name, struct_value(types[name].type, value))
     return params
 
 

@@ -15,6 +15,9 @@ Switches (`switch`, compiled in only when chosen; they need the velocity gradien
       d alpha_i/dt = -(alpha_i - alpha_min) decay c_i / h_i + max(-div v_i, 0) (alpha_max - alpha_i),
   alpha_ij = (alpha_i + alpha_j)/2 replaces alpha (alpha_max = the configured alpha) and the quadratic
   term scales with alpha_ij / alpha_max; morris_monaghan_balsara multiplies the source by f_i.
+  The factor (alpha_max - alpha_i) of the source is Rosswog et al.'s (2000, MNRAS 317, 221);
+  morris_monaghan_1997 is Morris & Monaghan's own source, max(-div v_i, 0), which rises to alpha_max
+  at a shock as fast as the flow converges and relies on the bound alone.
   The integrator keeps alpha_i within [alpha_min, alpha_max].
 
 Reconstruction (`reconstruction = "limited"`; Frontiere, Raskin & Owen 2017, J. Comput. Phys. 332, 160;
@@ -40,13 +43,13 @@ import warp as wp
 
 from ..precision import scalar_type, tensor_type
 from ..schema import Table, at_least, option, positive
-from ..state import Field
+from ..state import Field, Integrated
 from .terms import Term
 
 VISCOSITY_MODELS = ("monaghan_gingold", "signal_velocity")
 RECONSTRUCTIONS = ("none", "limited")
-VISCOSITY_SWITCHES = ("none", "balsara", "morris_monaghan", "morris_monaghan_balsara", "cullen_dehnen",
-                      "cullen_dehnen_balsara")
+VISCOSITY_SWITCHES = ("none", "balsara", "morris_monaghan", "morris_monaghan_balsara", "morris_monaghan_1997",
+                      "cullen_dehnen", "cullen_dehnen_balsara")
 
 
 class ViscosityConfig(Table):
@@ -58,7 +61,9 @@ class ViscosityConfig(Table):
                          check=at_least(0.0))
     epsilon: float = option(0.01, "monaghan_gingold: softening of mu_ij, in units of h^2", check=positive)
     switch: str = option("none", "balsara: shear limiter (Balsara 1995); morris_monaghan: time-dependent alpha in "
-                         "[alpha_min, alpha] (Morris & Monaghan 1997); morris_monaghan_balsara: both; "
+                         "[alpha_min, alpha] (Morris & Monaghan 1997, with Rosswog et al. 2000's (alpha - alpha_i) "
+                         "source factor); morris_monaghan_balsara: both; morris_monaghan_1997: the source without "
+                         "that factor; "
                          "cullen_dehnen: alpha in [alpha_min, alpha] raised by the rate of compression "
                          "(Cullen & Dehnen 2010); cullen_dehnen_balsara: with Balsara's factor",
                          choices=VISCOSITY_SWITCHES)
@@ -94,6 +99,11 @@ class ViscositySpec:
         return self.switch.startswith("morris_monaghan") or self.cullen_dehnen
 
     @property
+    def source_limited(self) -> bool:
+        """The Morris-Monaghan source carries the factor (alpha_max - alpha_i) (Rosswog et al. 2000)."""
+        return self.switch != "morris_monaghan_1997"
+
+    @property
     def corrected_gradients(self) -> bool:
         """The density sweep sums the matrices of the linearly exact velocity gradient."""
         return self.cullen_dehnen or self.reconstruction
@@ -102,27 +112,6 @@ class ViscositySpec:
     def velocity_gradients(self) -> bool:
         """div v and |curl v| are needed (by either switch)."""
         return self.balsara or self.time_dependent_alpha
-
-
-def parameters_type(dimension: int, precision: str):
-    """The wp.struct of the runtime parameters (the same for every dimension)."""
-    return _parameters_type(precision)
-
-
-@functools.cache
-def _parameters_type(precision: str):
-    scalar = scalar_type(precision)
-
-    @wp.struct
-    class ViscosityParameters:
-        alpha: scalar
-        """The coefficient; with a time-dependent switch, its maximum."""
-        beta: scalar
-        epsilon: scalar
-        alpha_min: scalar
-        decay: scalar
-
-    return ViscosityParameters
 
 
 def _labels(key: ViscositySpec) -> list[str]:
@@ -143,7 +132,7 @@ TERM = Term(
         Field("velocity_gradient", "tensor", "reconstruction: the linearly exact d v_k / d x_l, row-major [1/time]",
               saved=False, neighbours="forces", when=lambda key: key.reconstruction),
         Field("previous_acceleration", "vector", "cullen_dehnen: the acceleration at the start of the step, for "
-              "d(div v)/dt [length/time^2]", persistent=True, neighbours="density",
+              "d(div v)/dt [length/time^2]", persistent=True, neighbours="density", kept_from="acceleration",
               when=lambda key: key.cullen_dehnen),
         Field("alpha_local", "scalar", "cullen_dehnen: alpha_loc of the trigger; a pair uses max(alpha, alpha_local) "
               "[1]", neighbours="forces", when=lambda key: key.cullen_dehnen),
@@ -155,15 +144,17 @@ TERM = Term(
         # Cullen-Dehnen starts at the minimum and its trigger raises alpha where the initial state
         # compresses (before the first step, integrators.py); a maximum at t = 0 would damp a seeded
         # perturbation for the first decay times (measured: Kelvin-Helmholtz, README).
+        # Cullen-Dehnen: alpha jumps up to the sweep's alpha_local, then decays at alpha_rate.
         Field("alpha", "scalar", "time-dependent viscosity: per-particle alpha [1]", persistent=True, rk2_start=True,
               neighbours="forces", when=lambda key: key.time_dependent_alpha,
+              integrated=Integrated(rate="alpha_rate", lower="viscosity.alpha_min", upper="viscosity.alpha",
+                                    raised_to="alpha_local"),
               initial=lambda table: table.alpha_min if table.switch.startswith("cullen_dehnen") else table.alpha),
         Field("alpha_rate", "scalar", "time-dependent viscosity: d alpha / dt [1/time]",
               when=lambda key: key.time_dependent_alpha),
     ),
-    parameters_type=parameters_type,
-    parameters=lambda table: {"alpha": table.alpha, "beta": table.beta, "epsilon": table.epsilon,
-                              "alpha_min": table.alpha_min, "decay": table.decay},
+    table_type=ViscosityConfig,
+    parameters=("alpha", "beta", "epsilon", "alpha_min", "decay"),
     labels=_labels,
     changes_entropy=True,
 )
@@ -214,10 +205,11 @@ def viscosity_functions(key: ViscositySpec, precision: str) -> SimpleNamespace:
     balsara_factor(div_v, curl_v, c, h) -> f, alpha_rate(params, div_v, alpha, f, c, h) -> d alpha / dt.
     """
     scalar = scalar_type(precision)
-    params_type = _parameters_type(precision)
+    params_type = TERM.parameters_type(0, precision)
     pi_ij = viscosity_function(key.model, precision)
     time_dependent = key.time_dependent_alpha
     balsara = key.balsara
+    source_limited = key.source_limited
     half = scalar(0.5)
     zero = scalar(0.0)
 
@@ -241,7 +233,9 @@ def viscosity_functions(key: ViscositySpec, precision: str) -> SimpleNamespace:
 
     @wp.func
     def alpha_rate(p: params_type, div_v: scalar, alpha: scalar, f: scalar, c: scalar, h: scalar):
-        source = wp.max(-div_v, zero) * (p.alpha - alpha)
+        source = wp.max(-div_v, zero)
+        if wp.static(source_limited):
+            source = source * (p.alpha - alpha)
         if wp.static(balsara):
             source = source * f
         return source - (alpha - p.alpha_min) * p.decay * c / h
@@ -258,7 +252,7 @@ def cullen_dehnen_functions(dimension: int, precision: str) -> SimpleNamespace:
     grad_a, c, h) -> alpha_loc, and the divergence and |curl| of a gradient.
     """
     scalar = scalar_type(precision)
-    params_type = _parameters_type(precision)
+    params_type = TERM.parameters_type(0, precision)
     matrix = wp.types.matrix(shape=(dimension, dimension), dtype=scalar)
     zero = scalar(0.0)
     dim = scalar(dimension)

@@ -97,9 +97,9 @@ def check_gravity(table: GravityConfig, initial) -> None:
     """The constraints that need the particles: one component per axis, open boundaries, the tree's dimension."""
     dimension = initial.domain.dimension
     periodic = initial.domain.periodic
-    if table.external == "uniform" and len(table.g) != dimension:
+    if (table.external == "uniform" or table.g) and len(table.g) != dimension:
         raise ConfigError("physics.gravity.g", list(table.g), f"expected {dimension} components (one per axis)")
-    if table.external == "point_mass" and len(table.point_position) != dimension:
+    if (table.external == "point_mass" or table.point_position) and len(table.point_position) != dimension:
         raise ConfigError("physics.gravity.point_position", list(table.point_position),
                           f"expected {dimension} components (one per axis)")
     if table.self_gravity and any(periodic):
@@ -130,26 +130,18 @@ TERM = Term(
         Field("gravity_energy", "scalar", "gravity: potential energy per unit mass phi_self,i / 2 + phi_ext,i "
               "[energy/mass]", saved=False),
     ),
+    table_type=GravityConfig,
+    # g and point_position are zero vectors where their field is off (empty tuples).
+    parameters=("G", "softening", "g", "point_mass", "point_position", "opening_angle", "dt_factor"),
     labels=_labels,
     check=check_gravity,
 )
-"""Gravity runs its own sweeps after the force sweep (GravitySolver), with its own parameter struct."""
+"""Gravity runs its own sweeps after the force sweep (GravitySolver), with `params.gravity`."""
 
 
-@functools.cache
 def gravity_parameters_type(dimension: int, precision: str):
-    scalar = scalar_type(precision)
-    vec = vector_type(dimension, precision)
-
-    @wp.struct
-    class GravityParameters:
-        G: scalar
-        softening: scalar
-        g: vec
-        point_mass: scalar
-        point_position: vec
-
-    return GravityParameters
+    """The wp.struct of gravity's runtime parameters (derived from its TERM declaration)."""
+    return TERM.parameters_type(dimension, precision)
 
 
 @functools.cache

@@ -7,9 +7,9 @@ nothing of the tree.
 
 import warp as wp
 
-from ...precision import scalar_type, vector_type
 from .direct import gravity_block_kernel, gravity_kernel
-from .shared import GravityConfig, GravitySpec, gravity_parameters_type, gravity_time_step_kernel
+from ..terms import struct_value
+from .shared import TERM, GravityConfig, GravitySpec, gravity_key, gravity_time_step_kernel
 from .tree import TreeGravity
 
 
@@ -20,30 +20,34 @@ class GravitySolver:
     the direct kernel is then never generated, and with method = "direct" nothing of the tree is.
     """
 
-    def __init__(self, table: GravityConfig, key: GravitySpec, dimension: int, precision: str, device,
+    def __init__(self, params, values: dict, key: GravitySpec, dimension: int, precision: str, device,
                  particle_count: int):
-        self.table = table
+        """params: the gravity parameter struct of the run (PhysicsParameters.gravity); values: the
+        same parameters as host values (physics/spec.py RunPlan.parameter_values)."""
+        self.values = values
         self.key = key
         self.device = device
         self.dimension = dimension
         self.precision = precision
-        scalar = scalar_type(precision)
-        vec = vector_type(dimension, precision)
-        params = gravity_parameters_type(dimension, precision)()
-        params.G = scalar(table.G)
-        params.softening = scalar(table.softening)
-        params.g = vec(*table.g) if key.external == "uniform" else vec()
-        params.point_mass = scalar(table.point_mass)
-        params.point_position = vec(*table.point_position) if key.external == "point_mass" else vec()
         self.params = params
         self.tree = None
         self._kernel = None
         if key.self_gravity and key.method == "tree":
             self.tree = TreeGravity(dimension, precision, particle_count, device, key.softening_kind, key.external,
-                                    table.opening_angle, table.softening)
+                                    values["opening_angle"], values["softening"])
         else:
             self._kernel = gravity_kernel(dimension, precision, key.external, key.self_gravity, key.softening_kind)
         self._time_step = gravity_time_step_kernel(precision, dimension)
+
+    @classmethod
+    def from_table(cls, table: GravityConfig, dimension: int, precision: str, device, particle_count: int):
+        """A solver of its own, outside a run (tests, benchmarks): the parameters from `table`."""
+        struct_type = TERM.parameters_type(dimension, precision)
+        params = struct_type()
+        values = TERM.parameter_values(table)
+        for name, value in values.items():
+            setattr(params, name, struct_value(struct_type.vars[name].type, value))
+        return cls(params, values, gravity_key(table), dimension, precision, device, particle_count)
 
     def apply(self, state) -> None:
         """Add the gravitational acceleration to `state.acceleration` and store the potentials."""
@@ -71,5 +75,5 @@ class GravitySolver:
 
     def reduce_time_step(self, state, candidate) -> None:
         wp.launch(self._time_step, dim=state.particle_count,
-                  inputs=[state.acceleration, float(self.table.softening), float(self.table.dt_factor)],
+                  inputs=[state.acceleration, float(self.values["softening"]), float(self.values["dt_factor"])],
                   outputs=[candidate], device=self.device)
