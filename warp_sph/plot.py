@@ -99,7 +99,7 @@ RADIAL_SCENES = ("sedov", "noh", "gresho", "polytrope")
 KH_REFERENCE = ((0.0, 0.0100), (0.18, 0.0081), (0.5, 0.0105), (0.8, 0.0269), (1.0, 0.0475), (1.2, 0.0798),
                 (1.5, 0.148))
 """(t, M) of McNally, Lyra & Passy (2012, ApJS 201, 18) Fig. 4, the 4096^2 Pencil Code run, as digitised
-(../shared/REFERENCES.md): M(0), the minimum near t = 0.18, then up to t = 1.5 where the paper stops."""
+(docs/references.md): M(0), the minimum near t = 0.18, then up to t = 1.5 where the paper stops."""
 KH_REFERENCE_SETUP = {"density_outer": 1.0, "density_inner": 2.0, "velocity_outer": 0.5, "velocity_inner": -0.5,
                       "pressure": 2.5, "interface_width": 0.025, "perturbation": 0.01, "wavenumber": 2}
 """The scene keys of McNally et al.'s set-up (with gamma = 5/3): the reference holds for these only."""

@@ -8,7 +8,7 @@ Springel 2005, MNRAS 364, 1105): a gas sphere of mass M and radius R at rest wit
     rho(r) = M / (2 pi R^2 r)   (r < R),   M(r) = M (r / R)^2,   u = 0.05 G M / R,   gamma = 5/3,
 
 so that W = -int_0^R G M(r) dM(r) / r = -(2/3) G M^2 / R, E_th = 0.05 G M^2 / R and
-E = -0.617 G M^2 / R (../shared/REFERENCES.md). A uniform sphere (M(r0) = M (r0/R)^3) maps onto it by
+E = -0.617 G M^2 / R (docs/references.md). A uniform sphere (M(r0) = M (r0/R)^3) maps onto it by
 r = R (r0 / R)^(3/2).
 
 Lane-Emden n = 1 polytrope (Chandrasekhar 1939, ch. IV): P = K rho^2 in hydrostatic equilibrium,
@@ -65,7 +65,7 @@ EVRARD_LITERATURE = {
     "source": "approximate values of the published energy curves (Evrard 1988; Springel 2005, GADGET-2; "
               "Price & Monaghan 2007) as quoted in issue 7 for M = R = G = 1; not checked against the papers "
               "here, and not matched by the converged 1D reference (evrard_reference_1d). Exact: W(0) = -2/3, "
-              "E = -0.617 (REFERENCES.md).",
+              "E = -0.617 (docs/references.md).",
 }
 """Reference values of the Evrard energies (G = M = R = 1) for reports; see `source`."""
 

@@ -1,7 +1,7 @@
 """Evrard (1988, MNRAS 235, 911) adiabatic collapse of a cold gas sphere under its own gravity, 3D.
 
 M = R = G = 1 in the standard set-up: rho(r) = M / (2 pi R^2 r) for r < R, u = 0.05 G M / R,
-gamma = 5/3, at rest; open boundaries. W(0) = -(2/3) G M^2 / R, E = -0.617 (../shared/REFERENCES.md).
+gamma = 5/3, at rest; open boundaries. W(0) = -(2/3) G M^2 / R, E = -0.617 (docs/references.md).
 Particles have equal masses M / N: a cubic lattice ball of `resolution` points across the diameter,
 stretched radially by r = R (r0 / R)^(3/2) (uniform -> rho ~ 1/r; see _sphere.py).
 Each particle's entropy is A_i = (gamma - 1) u / rho_i^(gamma - 1) with its SPH density at t = 0

@@ -2,7 +2,7 @@
 
 Energy E is deposited in the particles within one kernel support of the box centre, weighted by
 the kernel, on top of a cold ambient pressure. The shock radius follows
-R(t) = xi0 (E t^2 / rho0)^(1/(2+d)) until it nears the box faces (xi0 in ../shared/REFERENCES.md).
+R(t) = xi0 (E t^2 / rho0)^(1/(2+d)) until it nears the box faces (xi0 in docs/references.md).
 Particles start on a cubic lattice of `resolution` per unit length.
 """
 
