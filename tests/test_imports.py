@@ -1,13 +1,19 @@
 """The package's import graph, read from the source with `ast` (imports inside functions included):
 no circle anywhere, no import from a lower layer to a higher one, and the gravity dispatcher is the
-only module that knows both self-gravity solvers."""
+only module that knows both self-gravity solvers. Loading a config is light: it imports no engine,
+no integrator, no sweep, no parallel layer and sets no global Warp state (checked in the source and
+in a fresh process)."""
 
 from __future__ import annotations
 
 import ast
+import json
+import subprocess
+import sys
 from pathlib import Path
 
-PACKAGE = Path(__file__).resolve().parents[1] / "warp_sph"
+REPO = Path(__file__).resolve().parents[1]
+PACKAGE = REPO / "warp_sph"
 ROOT = "warp_sph"
 
 # Lower numbers are lower layers; a module may import only from its own layer or below. Prefixes
@@ -16,6 +22,7 @@ LAYERS = {
     # foundation: no solver, no config assembly
     "warp_sph.schema": 0, "warp_sph.precision": 0, "warp_sph.initial_conditions": 0, "warp_sph.schedules": 0,
     "warp_sph.analysis": 0, "warp_sph.io": 0, "warp_sph.progress": 0, "warp_sph.interrupts": 0,
+    "warp_sph.run_tables": 0,  # the [run], [integrator] and [time] tables, apart from engine and integrator
     # numerical building blocks
     "warp_sph.space": 1, "warp_sph.smoothing": 1, "warp_sph.neighbors": 1, "warp_sph.physics.terms": 1,
     "warp_sph.state": 1,  # the state layer: Field declarations and the arrays they lay out
@@ -80,16 +87,60 @@ def resolve(importer: str, node: ast.AST) -> list[str]:
     return sorted(t for t in loaded if t != importer and not importer.startswith(t + "."))
 
 
-def import_graph() -> dict[str, set[str]]:
+def import_nodes(tree: ast.AST, in_functions: bool = True):
+    """The import statements of a module; in_functions=False: only those that run when it is imported
+    (module and class bodies, not the bodies of functions)."""
+    if in_functions:
+        yield from (node for node in ast.walk(tree) if isinstance(node, (ast.Import, ast.ImportFrom)))
+        return
+    pending = [tree]
+    while pending:
+        node = pending.pop()
+        for child in ast.iter_child_nodes(node):
+            if isinstance(child, (ast.Import, ast.ImportFrom)):
+                yield child
+            elif not isinstance(child, (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda)):
+                pending.append(child)
+
+
+def import_graph(in_functions: bool = True) -> dict[str, set[str]]:
+    """Module -> the warp_sph modules it imports (in_functions=False: when it is imported)."""
     graph = {}
     for name, path in MODULES.items():
         tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
         edges = set()
-        for node in ast.walk(tree):  # every import, also those inside functions
-            if isinstance(node, (ast.Import, ast.ImportFrom)):
-                edges.update(resolve(name, node))
+        for node in import_nodes(tree, in_functions):
+            edges.update(resolve(name, node))
         graph[name] = edges
     return graph
+
+
+def loaded_by_importing(graph: dict[str, set[str]], name: str, packages: bool = True) -> set[str]:
+    """The modules that `import name` loads: its packages' __init__ (the root's too; packages=False:
+    not those of `name` itself), then what each loaded module imports in turn."""
+    parts = name.split(".")
+    pending = [".".join(parts[:depth]) for depth in range(1, len(parts) + 1)] if packages else [name]
+    seen: set[str] = set()
+    while pending:
+        module = pending.pop()
+        if module not in seen:
+            seen.add(module)
+            pending.extend(graph.get(module, ()))
+    return seen
+
+
+def upward_imports(graph: dict[str, set[str]]) -> list[str]:
+    return [f"{a} (layer {layer(a)}) imports {b} (layer {layer(b)})"
+            for a, targets in sorted(graph.items()) for b in sorted(targets) if layer(b) > layer(a)]
+
+
+# What loading a config must not load: the engine and what only a run needs.
+HEAVY = ("warp_sph.engine", "warp_sph.simulation", "warp_sph.integrators", "warp_sph.physics.solver",
+         "warp_sph.physics.density", "warp_sph.physics.forces", "warp_sph.parallel")
+
+
+def heavy(modules) -> list[str]:
+    return sorted(m for m in modules if any(m == h or m.startswith(h + ".") for h in HEAVY))
 
 
 def layer(name: str) -> int:
@@ -141,6 +192,18 @@ def test_the_graph_sees_function_level_and_relative_imports():
     assert found == {"warp_sph.space"}
     assert find_cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
     assert find_cycle({"a": {"b"}, "b": set()}) is None
+    # Only module-level imports run at import time; a function's own imports wait for its call.
+    tree = ast.parse("import warp_sph.engine\nclass C:\n    from warp_sph import state\n"
+                     "def f():\n    from warp_sph import simulation\n")
+    found = set()
+    for node in import_nodes(tree, in_functions=False):
+        found.update(resolve("warp_sph.scenes.x", node))
+    assert found == {"warp_sph.engine", "warp_sph.state"}
+    graph = {"warp_sph": set(), "warp_sph.config": {"warp_sph.scenes"}, "warp_sph.scenes": {"warp_sph.engine"},
+             "warp_sph.engine": {"warp_sph.parallel.comm"}, "warp_sph.parallel": set(), "warp_sph.parallel.comm": set()}
+    assert heavy(loaded_by_importing(graph, "warp_sph.config")) == ["warp_sph.engine", "warp_sph.parallel.comm"]
+    assert upward_imports({"warp_sph.state": {"warp_sph.engine"}, "warp_sph.engine": {"warp_sph.state"}}) == [
+        "warp_sph.state (layer 1) imports warp_sph.engine (layer 4)"]
 
 
 def test_every_module_has_a_layer():
@@ -154,9 +217,52 @@ def test_no_import_circle():
 
 
 def test_no_import_from_a_lower_layer_to_a_higher_one():
-    upward = [f"{a} (layer {layer(a)}) imports {b} (layer {layer(b)})"
-              for a, targets in import_graph().items() for b in sorted(targets) if layer(b) > layer(a)]
+    upward = upward_imports(import_graph())
     assert not upward, "\n".join(upward)
+
+
+def test_the_state_layer_holds_field_and_imports_nothing_above_it():
+    assert layer("warp_sph.state") == 1
+    assert "Field" in {node.name for node in ast.parse(MODULES["warp_sph.state"].read_text(encoding="utf-8")).body
+                       if isinstance(node, ast.ClassDef)}
+    graph = import_graph()
+    assert not [m for m in loaded_by_importing(graph, "warp_sph.state", packages=False)
+                if layer(m) > 1]
+
+
+def test_config_imports_no_engine_in_the_source():
+    """What `import warp_sph.config` loads by its module-level imports (imports inside functions
+    wait for the scene build or the run that needs them)."""
+    loaded = loaded_by_importing(import_graph(in_functions=False), "warp_sph.config")
+    assert not heavy(loaded), "import warp_sph.config loads " + ", ".join(heavy(loaded))
+
+
+LOAD_CONFIGS = """
+import json, sys
+from pathlib import Path
+import warp
+NAMES = ("enable_backward", "quiet", "log_level")
+def options():
+    return {name: repr(getattr(warp.config, name, None)) for name in NAMES}
+fresh = options()
+import warp_sph.config
+for path in sorted(Path("configs").glob("*.toml")):
+    warp_sph.config.load_config(path)
+print(json.dumps({"file": warp_sph.config.__file__, "fresh": fresh, "after": options(),
+                  "modules": sorted(m for m in sys.modules if m.startswith("warp_sph"))}))
+"""
+
+
+def test_loading_a_config_imports_no_engine_and_sets_no_warp_option():
+    """In a fresh process: load every shipped config; the engine, the integrator, the sweeps and the
+    parallel layer stay unimported, and warp.config is as a plain `import warp` left it."""
+    done = subprocess.run([sys.executable, "-c", LOAD_CONFIGS], cwd=REPO, capture_output=True, text=True,
+                          timeout=300)
+    assert done.returncode == 0, done.stderr
+    found = json.loads(done.stdout.strip().splitlines()[-1])
+    assert Path(found["file"]).resolve() == (PACKAGE / "config.py").resolve()
+    assert found["after"] == found["fresh"], "loading a config changed warp.config"
+    assert not heavy(found["modules"]), "loading a config imports " + ", ".join(heavy(found["modules"]))
 
 
 def test_gravity_package_has_no_circle_and_one_dispatcher():

@@ -4,8 +4,12 @@
     sim = Simulation.from_config("configs/sod.toml")
     sim.run(0.2)
     density = sim.get("density")
+
+The names below are imported when first used (module `__getattr__`), so that `import warp_sph.config`
+does not load the engine through this package.
 """
 
+from importlib import import_module
 from importlib.metadata import PackageNotFoundError, version
 
 try:
@@ -13,26 +17,24 @@ try:
 except PackageNotFoundError:  # running from a source tree that is not installed
     __version__ = "0.1.0+source"
 
-from .config import Config, Tables, load_config  # noqa: E402
-from .initial_conditions import Domain, InitialConditions, Scene  # noqa: E402
-from .physics.gravity import GravityConfig  # noqa: E402
-from .physics.viscosity import ViscosityConfig  # noqa: E402
-from .scenes import build_scene  # noqa: E402
-from .run_series import read_run  # noqa: E402
-from .simulation import NonFiniteStateError, Simulation  # noqa: E402
+_PUBLIC = {
+    "Config": ".config", "Tables": ".config", "load_config": ".config",
+    "Domain": ".initial_conditions", "InitialConditions": ".initial_conditions", "Scene": ".initial_conditions",
+    "GravityConfig": ".physics.gravity", "ViscosityConfig": ".physics.viscosity",
+    "build_scene": ".scenes", "read_run": ".run_series",
+    "NonFiniteStateError": ".simulation", "Simulation": ".simulation",
+}
 
-__all__ = [
-    "Config",
-    "Domain",
-    "GravityConfig",
-    "InitialConditions",
-    "NonFiniteStateError",
-    "Scene",
-    "Simulation",
-    "Tables",
-    "ViscosityConfig",
-    "__version__",
-    "build_scene",
-    "load_config",
-    "read_run",
-]
+__all__ = sorted([*_PUBLIC, "__version__"])
+
+
+def __getattr__(name: str):
+    if name in _PUBLIC:
+        value = getattr(import_module(_PUBLIC[name], __name__), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_PUBLIC))

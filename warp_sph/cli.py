@@ -169,8 +169,10 @@ def _error(message: str) -> None:
 
 
 def _plot(args) -> int:
+    from .devices import configure_warp
     from .plot import MissingDependencyError, PlotError, plot_run
 
+    configure_warp()  # the maps are rendered by Warp kernels: quiet, as in a run
     try:
         if args.pixels < 16:
             raise PlotError(f"--pixels {args.pixels}: must be >= 16")

@@ -3,9 +3,11 @@
 Each table is defined next to the code that reads it: `[eos]` in physics/eos.py, `[smoothing]` in
 smoothing/config.py, `[physics.viscosity]` in physics/viscosity.py, `[physics.conductivity]` in
 physics/conductivity.py, `[physics.gravity]` in physics/gravity/shared.py, `[integrator]` and
-`[time]` in integrators.py, `[output]` in schedules.py, `[run]` in engine.py, and each scene's
-`[scene]` table in its module under scenes/. This module only puts them together, loads the file
-and applies presets and overrides; it is the one place where the config meets the scene registry.
+`[time]` and `[run]` in run_tables.py (plain tables, so that loading a config imports no engine or
+integrator), `[output]` in schedules.py, and each scene's `[scene]` table in its module under
+scenes/. This module only puts them together, loads the file and applies presets and overrides; it
+is the one place where the config meets the scene registry. Loading a config imports no engine, no
+integrator, no parallel layer and sets no global Warp state (tests/test_imports.py).
 
 Precedence: defaults < file < `preset` < `--set key=value` overrides < explicit CLI flags
 (--device, --precision). A top-level `preset = "fast" | "balanced" | "accurate"` picks a point on the
@@ -21,12 +23,11 @@ from typing import Annotated, Union
 
 from pydantic import Field, PrivateAttr
 
-from .engine import RunConfig
-from .integrators import IntegratorConfig, RunTimeConfig, TimeConfig
 from .physics.conductivity import ConductivityConfig
 from .physics.eos import EosConfig
 from .physics.gravity import GravityConfig
 from .physics.viscosity import ViscosityConfig
+from .run_tables import IntegratorConfig, RunConfig, RunTimeConfig, TimeConfig
 from .scenes import SCENES
 from .schedules import OutputConfig
 from .schema import REQUIRED, ConfigError, Table, load_toml, option, parse, set_dotted, to_dict

@@ -1,8 +1,12 @@
 """Starting Warp for a run: the device it asked for, and what the user sees meanwhile.
 
+    configure_warp()          Warp's global options for a run: no adjoint code (no gradients are taken;
+                              skipping it halves compile time) and quiet compile logs. Called when a run
+                              starts Warp (Engine, the CLI, init_warp), never on import
     init_warp(device)         wp.init(); for device = "cpu" without the CUDA-driver warning Warp's
                               native code prints on a machine without a GPU (Warp 1.20 has no switch
                               for it: the line is filtered from what the initialisation writes to stderr)
+    resolve_device(device)    the Warp device of a run.device value ("auto": CUDA if present), or ValueError
     resolve(config)           the Warp device of run.device, or a ConfigError naming run.device that says
                               what the machine has
     CompileNotice(stream)     prints "compiling kernels (first run only) ..." once, when this process
@@ -21,14 +25,41 @@ import threading
 
 import warp as wp
 
-from .engine import resolve_device
+from .parallel.comm import select_device
 from .schema import ConfigError
 
 CUDA_DRIVER_WARNING = "Could not find or load the NVIDIA CUDA driver"
 
 
+def configure_warp() -> None:
+    """Warp's global options for a run (idempotent): backward code off, compile logs quiet."""
+    wp.config.enable_backward = False
+    wp.config.quiet = True
+    if hasattr(wp, "LOG_WARNING"):
+        wp.config.log_level = wp.LOG_WARNING
+
+
+def resolve_device(device: str | None, comm=None):
+    """"auto"/None -> the first CUDA device if there is one, else the CPU. With a communicator of
+    several processes "auto" and "cuda" take cuda:<node-local rank mod GPUs> (parallel.select_device)."""
+    if not (device is None or isinstance(device, str)):
+        return device  # already a Warp device
+    if comm is not None and comm.size > 1 and device in (None, "auto", "cuda"):
+        if device == "cuda" and not wp.is_cuda_available():
+            raise ValueError("device = 'cuda' is not available: no CUDA device is visible to this process")
+        device = select_device(comm)
+    if device in (None, "auto"):
+        return wp.get_device("cuda:0") if wp.is_cuda_available() else wp.get_device("cpu")
+    try:
+        return wp.get_device(device)
+    except Exception as exc:  # Warp raises different types across versions
+        available = ", ".join(str(d) for d in wp.get_devices())
+        raise ValueError(f"device = {device!r} is not available: choose one of auto, {available}") from exc
+
+
 def init_warp(device: str | None = None) -> None:
     """wp.init() (a no-op once done); quiet about a missing CUDA driver when the CPU was asked for."""
+    configure_warp()
     if device != "cpu":
         wp.init()
         return
@@ -85,6 +116,7 @@ class CompileNotice:
     def __enter__(self) -> CompileNotice:
         if self.stream is None:
             return self
+        configure_warp()
         wp.init()
         self._cache = wp.config.kernel_cache_dir
         if not self._cache or not os.path.isdir(self._cache):

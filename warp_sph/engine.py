@@ -5,8 +5,9 @@
 It translates the config once (physics/spec.py: compile key, state layout, parameters), allocates
 and fills the state, sorts the particles and evaluates density, pressure and forces of the initial
 state. A Simulation is an Engine with a host clock and a run loop; scenes that need the SPH density
-of their particles (the stratified ones) evaluate an Engine directly. This module owns the `[run]`
-table (device and execution).
+of their particles (the stratified ones) evaluate an Engine directly. It reads the `[run]` table
+(run_tables.py: device and execution) and sets Warp's global options when it is built
+(devices.configure_warp).
 
 On several processes (`comm` of more than one rank, warp_sph.parallel) every process builds the
 same initial conditions, takes a contiguous share of them, and the parallel layer
@@ -19,64 +20,19 @@ reduction are host calls inside a step).
 
 from __future__ import annotations
 
-import re
-
 import numpy as np
 import warp as wp
 
+from .devices import configure_warp, resolve_device
 from .initial_conditions import InitialConditions
 from .integrators import Integrator
 from .physics.solver import HydroSolver
 from .physics.spec import TERMS, plan_run
-from .parallel.comm import SerialComm, select_device
+from .parallel.comm import SerialComm
 from .parallel.distributed import DistributedParticles, share_of
 from .parallel.gravity import DistributedGravity
 from .physics.terms import table_of
-from .precision import PRECISIONS
-from .schema import Check, Table, at_least, option
 from .state import ParticleState
-
-# No gradients are taken: skipping adjoint code halves compile time. Compile logs stay quiet.
-wp.config.enable_backward = False
-wp.config.quiet = True
-if hasattr(wp, "LOG_WARNING"):
-    wp.config.log_level = wp.LOG_WARNING
-
-GRAPH_MODES = ("auto", "on", "off")
-DEVICE_NAME = Check("auto, cpu, cuda or cuda:N",
-                    lambda name: name in ("auto", "cpu", "cuda") or re.fullmatch(r"cuda:\d+", name) is not None)
-
-
-class RunConfig(Table):
-    """[run]: device and execution."""
-
-    device: str = option("auto", "auto (CUDA if present, else CPU), cpu, cuda, cuda:N", check=DEVICE_NAME)
-    precision: str = option("float32", "floating-point precision of all state", choices=PRECISIONS)
-    sort_interval: int = option(25, "reorder particles by grid cell every N steps (0: never)", check=at_least(0))
-    check_interval: int = option(16, "steps between host checks (clock read and NaN guard)", check=at_least(1))
-    graph: str = option("auto", "replay each step as a captured Warp graph (less launch overhead): auto = on for CUDA",
-                        choices=GRAPH_MODES)
-    grid_cells_per_radius: int = option(1, "neighbour-grid cells per interaction radius: finer cells test fewer "
-                                        "candidate pairs but visit more cells", choices=(1, 2, 3))
-
-
-def resolve_device(device: str | None, comm=None):
-    """"auto"/None -> the first CUDA device if there is one, else the CPU. With a communicator of
-    several processes "auto" and "cuda" take cuda:<node-local rank mod GPUs> (parallel.select_device)."""
-    if not (device is None or isinstance(device, str)):
-        return device  # already a Warp device
-    if comm is not None and comm.size > 1 and device in (None, "auto", "cuda"):
-        if device == "cuda" and not wp.is_cuda_available():
-            raise ValueError("device = 'cuda' is not available: no CUDA device is visible to this process")
-        device = select_device(comm)
-    if device in (None, "auto"):
-        return wp.get_device("cuda:0") if wp.is_cuda_available() else wp.get_device("cpu")
-    try:
-        return wp.get_device(device)
-    except Exception as exc:  # Warp raises different types across versions
-        available = ", ".join(str(d) for d in wp.get_devices())
-        raise ValueError(f"device = {device!r} is not available: choose one of auto, {available}") from exc
-
 
 class Engine:
     """The particles of one run on one Warp device, evaluated at their initial state."""
@@ -87,6 +43,7 @@ class Engine:
         comm: the processes of the run (warp_sph.parallel.world(); default one process). Every
         process passes the same initial conditions. distributed: run through the parallel layer
         (default: when comm has more than one process; True also on one, to test that path)."""
+        configure_warp()
         self.config = config
         self.initial = initial
         self.comm = SerialComm() if comm is None else comm

@@ -11,7 +11,7 @@ Time step: dt = C_cfl * min_i h_i / v_sig,i (Monaghan 1997), or a fixed dt; in b
 that the step lands exactly on the next stop time (output or end). The clock (t, dt, stop time)
 lives in a float64 device array: the host never reads it inside a step, only between batches.
 
-This module owns the `[integrator]` and `[time]` tables.
+It reads the `[integrator]` and `[time]` tables (run_tables.py).
 """
 
 import functools
@@ -22,45 +22,13 @@ import numpy as np
 import warp as wp
 
 from .precision import scalar_type, vector_type
-from .schema import REQUIRED, Table, in_range, option, positive
+from .run_tables import INTEGRATORS, TimeConfig
 from .space import space_functions
 from .state import ParticleState
-
-INTEGRATORS = ("leapfrog", "rk2")
 
 # clock layout (float64): time, dt of the current step, stop time, 1.0 when this step lands on it,
 # and the last non-zero dt (steps launched after the stop time is reached have dt = 0)
 TIME, DT, STOP, LANDS, LAST_DT = 0, 1, 2, 3, 4
-
-
-class IntegratorConfig(Table):
-    """[integrator]: the time integrator."""
-
-    scheme: str = option("auto", "auto: leapfrog without viscosity, rk2 with it (or with smoothing.gradient = "
-                         "'integral')", choices=("auto",) + INTEGRATORS)
-
-    def resolve(self, velocity_dependent: bool) -> str:
-        """The scheme to run: leapfrog is symplectic for the conservative forces; terms whose rates
-        depend on the velocity (viscosity, the IA gradient's entropy rate) make its half kicks first
-        order in energy, which RK2 keeps second order."""
-        if self.scheme == "auto":
-            return "rk2" if velocity_dependent else "leapfrog"
-        return self.scheme
-
-
-class TimeConfig(Table):
-    """[time] of a Simulation: the time step; `t_end` is the end of a config file's run (None: the caller
-    chooses where to stop, as for a Simulation made from arrays)."""
-
-    t_end: float | None = option(None, "end time of the run", unit="time", check=positive)
-    cfl: float = option(0.25, "Courant number C in dt = C min_i h_i / v_sig,i", check=in_range(0.0, 10.0, lo_open=True))
-    dt: float | None = option(None, "fixed time step instead of the CFL criterion", unit="time", check=positive)
-
-
-class RunTimeConfig(TimeConfig):
-    """[time] of a config file: the run ends at `t_end`, which it must give."""
-
-    t_end: float = option(REQUIRED, "end time of the run", unit="time", check=positive)
 
 
 @functools.cache

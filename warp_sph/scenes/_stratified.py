@@ -45,7 +45,6 @@ from typing import Callable
 
 import numpy as np
 
-from ..engine import Engine
 from ..initial_conditions import Domain, InitialConditions
 from ..schema import ConfigError
 
@@ -267,6 +266,8 @@ def hydrostatic_equilibrium(initial, column: StratifiedColumn, config, g0: float
     discrete equilibrium of rows that are exact translates (the mapped and uniform lattices).
     Positions are never moved.
     """
+    from ..engine import Engine  # here, not at the top: loading a config imports no engine
+
     at_rest = InitialConditions(initial.positions, np.zeros_like(initial.velocities), initial.masses,
                                 initial.entropies, initial.smoothing_lengths, initial.domain, initial.frozen)
     sim = Engine(at_rest, config)
