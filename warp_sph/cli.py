@@ -26,7 +26,6 @@ import sys
 EXIT_BAD_CONFIG = 2
 EXIT_NON_FINITE = 3
 EXIT_SIGINT = 130
-EXIT_SIGTERM = 143
 
 
 def _version_text() -> str:

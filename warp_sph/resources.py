@@ -430,10 +430,6 @@ class OutputPlan:
     checkpoints: int
     checkpoint_bytes: int
 
-    @property
-    def disk_bytes(self) -> int:
-        return self.snapshots * self.snapshot_bytes + self.checkpoints * self.checkpoint_bytes
-
 
 def snapshot_count(config) -> int:
     """Output times from t = 0 to t_end: the multiples of output.interval and t_end itself."""

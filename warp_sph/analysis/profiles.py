@@ -51,8 +51,6 @@ import numpy as np
 from ._inputs import real_number as _real
 
 __all__ = [
-    "GRESHO_GAMMA",
-    "GRESHO_DENSITY",
     "gresho_azimuthal_velocity",
     "gresho_pressure_profile",
     "gresho_velocity",
@@ -62,10 +60,6 @@ __all__ = [
     "kh_mode_amplitude",
     "fit_growth_rate",
 ]
-
-GRESHO_GAMMA = 5.0 / 3.0
-GRESHO_DENSITY = 1.0
-
 
 def _gamma(gamma) -> float:
     g = _real(gamma, "gamma")

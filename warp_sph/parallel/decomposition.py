@@ -48,10 +48,6 @@ class CellGrid:
     def dimension(self) -> int:
         return len(self.lower)
 
-    @property
-    def cell_count(self) -> int:
-        return math.prod(self.counts)
-
     @classmethod
     def build(cls, comm, positions: np.ndarray, domain, cell_size: float) -> CellGrid:
         """The grid for the particles of all ranks (`positions` are this rank's; the open-axis extent

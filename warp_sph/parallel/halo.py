@@ -66,10 +66,6 @@ class HaloPlan:
     def send_count(self) -> int:
         return int(self.send_counts.sum())
 
-    def ghost_sources(self) -> np.ndarray:
-        """The rank each ghost came from (ghost order)."""
-        return np.repeat(self.peers, self.recv_counts)
-
     def device_index(self, device) -> wp.array:
         key = str(device)
         if key not in self._device_index:
