@@ -26,7 +26,6 @@ import sys
 EXIT_BAD_CONFIG = 2
 EXIT_NON_FINITE = 3
 EXIT_SIGINT = 130
-EXIT_SIGTERM = 143
 
 
 def _version_text() -> str:
@@ -169,8 +168,10 @@ def _error(message: str) -> None:
 
 
 def _plot(args) -> int:
+    from .devices import configure_warp
     from .plot import MissingDependencyError, PlotError, plot_run
 
+    configure_warp()  # the maps are rendered by Warp kernels: quiet, as in a run
     try:
         if args.pixels < 16:
             raise PlotError(f"--pixels {args.pixels}: must be >= 16")
