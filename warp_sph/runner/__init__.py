@@ -43,20 +43,20 @@ import numpy as np
 import tomli_w
 import warp as wp
 
-from . import budget as budgets
-from . import resources
-from .config import Config
-from .devices import CompileNotice, resolve
-from .initial_conditions import InitialConditionsError
-from .input_checks import check_initial_conditions, check_neighbours, explain_build_error
-from .interrupts import InterruptGuard, Interrupted
-from .neighbors import GridTooLargeError
-from .parallel.comm import world
-from .parallel.output import shared_run_directory
-from .scenes import build_scene
-from .schedules import Callback, IterationInterval
-from .schema import ConfigError, to_dict
-from .simulation import NonFiniteStateError, Simulation
+from .. import budget as budgets
+from .. import resources
+from ..config import Config
+from ..devices import CompileNotice, resolve
+from ..initial_conditions import InitialConditionsError
+from ..input_checks import check_initial_conditions, check_neighbours, explain_build_error
+from ..interrupts import InterruptGuard, Interrupted
+from ..neighbors import GridTooLargeError
+from ..parallel.comm import world
+from ..parallel.output import shared_run_directory
+from ..scenes import build_scene
+from ..schedules import Callback, IterationInterval
+from ..schema import ConfigError, to_dict
+from ..simulation import NonFiniteStateError, Simulation
 
 
 class SetupError(ValueError):
@@ -136,7 +136,7 @@ def _shown_path(path: Path) -> str:
 
 def resume_command(run_dir: Path) -> str:
     """The command that continues the run in `run_dir` from its last checkpoint."""
-    from .io.run_directory import CONFIG_NAME
+    from ..io.run_directory import CONFIG_NAME
 
     return f"warp-sph run {_shown_path(Path(run_dir) / CONFIG_NAME)} --resume {_shown_path(Path(run_dir))}"
 
@@ -188,7 +188,7 @@ def run_config(
 
 
 def _run_config(config, output_directory, write_output, overwrite, max_steps, log, resume, progress, guard, comm):
-    from . import checkpoint as ckpt
+    from .. import checkpoint as ckpt
 
     if comm.rank != 0:
         log = None
@@ -221,7 +221,7 @@ def _run_config(config, output_directory, write_output, overwrite, max_steps, lo
         run_dir = None
         metadata = {}
         if path is not None:
-            from .io.run_directory import METADATA_NAME, RunDirectory
+            from ..io.run_directory import METADATA_NAME, RunDirectory
 
             if checkpoint is None:
                 def make():
@@ -264,7 +264,7 @@ def _on_rank_zero(comm, check) -> None:
         except (ConfigError, OSError) as err:
             error = err
     if comm.size > 1:
-        from .parallel.output import picklable
+        from ..parallel.output import picklable
 
         error = comm.bcast(None if error is None else picklable(error), root=0)
     if error is not None:
@@ -307,7 +307,7 @@ def write_run(sim: Simulation, directory: str | Path, t_end: float | None = None
     write restart checkpoints (resumable with `warp-sph run` only when the config is a whole config file
     with a scene).
     """
-    from .io.run_directory import RunDirectory
+    from ..io.run_directory import RunDirectory
 
     config = sim.config
     t_end = t_end if t_end is not None else config.time.t_end
@@ -330,9 +330,9 @@ def write_run(sim: Simulation, directory: str | Path, t_end: float | None = None
 def _execute(sim: Simulation, config, t_end: float, *, run_dir, metadata: dict, checkpoint, max_steps, log,
              progress, guard, checkpoints: bool, output=None) -> RunSummary:
     """The run loop shared by run_config and write_run."""
-    from . import __version__
-    from . import checkpoint as ckpt
-    from .progress import RunProgress
+    from .. import __version__
+    from .. import checkpoint as ckpt
+    from ..progress import RunProgress
 
     output = output if output is not None else config.output
     interval = output.snapshot_interval(t_end)
@@ -541,7 +541,7 @@ def _execute(sim: Simulation, config, t_end: float, *, run_dir, metadata: dict, 
 
     files, checkpoint_files = [], []
     if run_dir is not None:
-        from .io.run_directory import CONFIG_NAME, METADATA_NAME, TOTALS_NAME
+        from ..io.run_directory import CONFIG_NAME, METADATA_NAME, TOTALS_NAME
 
         files = [run_dir.path / name for name in (CONFIG_NAME, METADATA_NAME, TOTALS_NAME)]
         files.append(run_dir.pvd_path)
@@ -601,8 +601,8 @@ def _scale_name(key: str) -> str:
 
 def _open_resume(config: Config, resume, output_directory, write_output: bool, overwrite: bool, comm=None):
     """Check the --resume arguments and the run directory; the checkpoint to continue from, or None."""
-    from . import checkpoint as ckpt
-    from .io.run_directory import CONFIG_NAME
+    from .. import checkpoint as ckpt
+    from ..io.run_directory import CONFIG_NAME
 
     if not write_output:
         raise ConfigError("--no-output", True, "", message="--no-output cannot be combined with --resume")
