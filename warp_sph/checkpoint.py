@@ -13,9 +13,10 @@ checkpoints. Members:
     solver/h_status          int32 adaptive-h counters not yet read
     meta                     JSON text: format version; ``simulation`` (Simulation.state_dict scalars:
                              host clock, launched steps (sort cadence), derived-fields flag, the
-                             neighbour grid's h cap, the layout); ``run`` (snapshot counter, next
-                             output index, output interval, initial totals, momentum scale, the
-                             resolved config as TOML text, versions, wall time)
+                             neighbour grid's h cap, the layout); ``run`` (what resuming reads
+                             back, runner/recorder.py: snapshot counter, initial totals,
+                             conservation scales and budget, the resolved config as TOML text,
+                             wall time, the checkpoint's index)
 
 A run on several processes writes ``<run>/checkpoints/checkpoint_NNNNN/`` instead: one
 ``rank_RRRRR.npz`` per process (the members above for its owned particles; the clock is the same
@@ -109,7 +110,8 @@ class Checkpoint:
     state: dict
     """Simulation.state_dict() form: {"arrays": {...}, "scalars": {...}}."""
     run: dict
-    """What the runner stored: snapshots, next_output_index, output_interval, config, initial_totals, ..."""
+    """What the runner stored (RunRecorder.run_record): snapshots, config, initial_totals, scales, budget,
+    wall_seconds, index."""
 
     @property
     def time(self) -> float:

@@ -251,9 +251,9 @@ def _check(config) -> int:
     import tomli_w
 
     from .devices import CompileNotice, resolve
-    from .runner import _config_header
+    from .runner import config_header
 
-    print(_config_header(config) + tomli_w.dumps(config.to_dict()))
+    print(config_header(config) + tomli_w.dumps(config.to_dict()))
     device = resolve(config)
     # stdout is the resolved config (TOML with comments): the compile notice goes to stderr.
     with CompileNotice(sys.stderr):
