@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from .metrics import L1_DEFINITION
+from .problems import FIGURES
 
 __all__ = ["format_table", "json_ready", "markdown_report", "write_plots", "write_report"]
 
@@ -98,7 +99,8 @@ def _pyplot():
 
 
 def write_plots(results: list[dict], out_dir: Path, log=print) -> bool:
-    """One PNG per problem into out_dir; sets result["plots"]. False (with a note) without matplotlib."""
+    """One PNG per problem into out_dir, drawn by its problem module (problems.FIGURES, by result["kind"]);
+    sets result["plots"]. False (with a note) without matplotlib."""
     plt, error = _pyplot()
     if plt is None:
         log(f"note: matplotlib is not available ({error}); skipping plots, tables and JSON are still written")
@@ -108,138 +110,15 @@ def write_plots(results: list[dict], out_dir: Path, log=print) -> bool:
         if not plot:
             continue
         name = f"{result['problem']}.png"
-        kind = result["kind"]
-        if kind == "riemann":
-            fig, axes = plt.subplots(1, 3, figsize=(14, 4))
-            for ax, field, label in zip(axes, ("density", "velocity", "pressure"), ("density", "velocity", "pressure")):
-                ax.plot(plot["x_exact"], plot[f"{field}_exact"], "k-", lw=1, label="exact")
-                ax.plot(plot["x"], plot[field], ".", ms=3, color="C0", label=f"SPH N={plot['resolution']}")
-                for edge in plot["window"]:
-                    ax.axvline(edge, color="0.7", lw=0.8, ls=":")
-                ax.set_xlabel("x")
-                ax.set_ylabel(label)
-            axes[0].legend()
-            fig.suptitle(f"{result['problem']} at t = {plot['time']:g} (dotted: L1 window)")
-        elif kind in ("sedov", "noh"):
-            fig, ax = plt.subplots(figsize=(7, 4.5))
-            ax.plot(plot["r"], plot["density"], ".", ms=1, color="0.6", alpha=0.5, label="particles")
-            ax.plot(plot["r_bins"], plot["density_bins"], "o-", ms=3, color="C0",
-                    label=f"binned SPH N={plot['resolution']}")
-            ax.plot(plot["r_exact"], plot["density_exact"], "k-", lw=1, label="exact")
-            ax.axvline(plot["shock_radius_exact"], color="C3", lw=0.8, ls=":", label="exact shock radius")
-            ax.set_xlabel("r")
-            ax.set_ylabel("density")
-            ax.legend()
-            ax.set_title(f"{result['problem']} at t = {plot['time']:g}")
-        elif kind == "gresho":
-            fig, ax = plt.subplots(figsize=(7, 4.5))
-            ax.plot(plot["r"], plot["vphi"], ".", ms=1, color="0.6", alpha=0.5, label="particles")
-            ax.plot(plot["r_bins"], plot["vphi_bins"], "o-", ms=3, color="C0",
-                    label=f"binned SPH N={plot['resolution']}")
-            ax.plot(plot["r_exact"], plot["vphi_exact"], "k-", lw=1, label="exact (initial)")
-            ax.set_xlabel("r")
-            ax.set_ylabel("v_phi")
-            ax.legend()
-            ax.set_title(f"gresho at t = {plot['time']:g}")
-        elif kind == "kelvin_helmholtz":
-            fig, ax = plt.subplots(figsize=(7, 4.5))
-            for n, (t, m) in plot["series"].items():
-                if len(t):
-                    ax.semilogy(t, m, "o-", ms=3, label=f"N={n}")
-            lo, hi = plot["fit_window"]
-            ax.axvspan(lo, hi, color="0.9", label="fit window")
-            ax.set_xlabel("t")
-            ax.set_ylabel("mode amplitude M")
-            ax.legend()
-            ax.set_title("Kelvin-Helmholtz mode amplitude")
-        elif kind == "hydrostatic_atmosphere":
-            fig, ax = plt.subplots(figsize=(7, 4.5))
-            for n, (t, v) in plot["series"].items():
-                if len(t):
-                    ax.semilogy(t, np.maximum(v, 1e-12), "o-", ms=3, label=f"N={n}")
-            ax.set_xlabel("t")
-            ax.set_ylabel("max |v| / c of the gas")
-            ax.legend()
-            ax.set_title("hydrostatic atmosphere: residual motion")
-        elif kind == "rayleigh_taylor":
-            fig, ax = plt.subplots(figsize=(7, 4.5))
-            for i, (n, (t, m, sigma)) in enumerate(plot["series"].items()):
-                if len(t):
-                    ax.semilogy(t, m, "o", ms=3, color=f"C{i}", label=f"N={n}")
-                    if np.isfinite(sigma):
-                        ax.semilogy(t, m[0] * np.cosh(sigma * t), "-", lw=0.8, color=f"C{i}",
-                                    label=f"fit sigma = {sigma:.3f}")
-            theory = plot.get("theory", float("nan"))
-            if np.isfinite(theory) and plot["series"]:
-                t, m, _ = next(iter(plot["series"].values()))
-                if len(t):
-                    ax.semilogy(t, m[0] * np.cosh(theory * t), "k--", lw=1, label=f"linear theory {theory:.3f}")
-            ax.set_xlabel("t")
-            ax.set_ylabel("mode amplitude M")
-            ax.legend(fontsize="small")
-            ax.set_title("Rayleigh-Taylor mode amplitude (eigenmode seed)")
-        elif kind == "evrard":
-            fig = evrard_energy_figure(plt, plot)
-        elif kind == "polytrope":
-            fig, (ax, bx) = plt.subplots(1, 2, figsize=(13, 4.5))
-            ax.plot(plot["r"], plot["density"], ".", ms=2, color="0.5", alpha=0.6, label="particles (t_end)")
-            if plot.get("density_bins_start") is not None:
-                ax.plot(plot["r_bins"], plot["density_bins_start"], "s--", ms=3, color="C1", lw=0.8,
-                        label="binned SPH, t = 0")
-            ax.plot(plot["r_bins"], plot["density_bins"], "o-", ms=3, color="C0",
-                    label=f"binned SPH, resolution {plot['resolution']}")
-            ax.plot(plot["r_exact"], plot["density_exact"], "k-", lw=1, label="Lane-Emden n = 1")
-            ax.set_xlabel("r")
-            ax.set_ylabel("density")
-            ax.legend()
-            ax.set_title(f"polytrope at t = {plot['time']:.3g} = {plot['time'] / plot['dynamical_time']:.2f} t_dyn")
-            for n, (t, err) in plot["series"].items():
-                if len(t):
-                    bx.plot(t, err, "o-", ms=3, label=f"resolution {n}")
-            bx.set_xlabel("t / t_dyn")
-            bx.set_ylabel("binned relative L1 density error (r < 0.8 R)")
-            bx.set_ylim(bottom=0.0)
-            bx.legend()
-            bx.set_title("density error against time (no damping)")
-        else:
+        figure = FIGURES.get(result["kind"])
+        if figure is None:
             continue
+        fig = figure(plt, result)
         fig.tight_layout()
         fig.savefig(out_dir / name, dpi=110)
         plt.close(fig)
         result["plots"] = [name]
     return True
-
-
-def evrard_energy_figure(plt, plot: dict):
-    """Energies against time of the Evrard runs in `plot` ({"series": {resolution: (N, history)},
-    "reference": 1D history, "literature": values}): one line style per resolution."""
-    fig, ax = plt.subplots(figsize=(8, 5.5))
-    colours = {"kinetic": "C0", "thermal": "C3", "potential": "C2", "total": "k"}
-    styles = ["-", "--", ":", "-."]
-    series = plot["series"]
-    for k, (n, (count, history)) in enumerate(sorted(series.items(), key=lambda item: -item[0])):
-        ls = styles[k % len(styles)]
-        for key, colour in colours.items():
-            if len(history["time"]):
-                ax.plot(history["time"], history[key], ls, color=colour, lw=1.4 if k == 0 else 0.9,
-                        label=f"{key}, N = {count}" if k == 0 else (f"N = {count}" if key == "total" else None))
-    ref = plot.get("reference")
-    if ref is not None:
-        for key, colour in colours.items():
-            ax.plot(ref["time"], ref[key], color=colour, lw=3, alpha=0.25,
-                    label=f"1D Lagrangian reference ({ref['shells']} shells)" if key == "total" else None)
-    lit = plot.get("literature")
-    if lit is not None:
-        ax.plot([lit["potential_energy_min_time"]], [lit["potential_energy_min"]], "x", color="C2", ms=8, mew=2)
-        ax.plot([lit["kinetic_energy_max_time"]], [max(lit["kinetic_energy_max"])], "x", color="C0", ms=8, mew=2,
-                label="values quoted in issue 7 (approx.)")
-        ax.axhline(lit["thermal_energy_max"], color="C3", lw=0.6, ls=":")
-    ax.axhline(0.0, color="0.8", lw=0.5)
-    ax.set_xlabel("t")
-    ax.set_ylabel("energy (G M^2 / R)")
-    ax.legend(fontsize=8, ncol=2)
-    ax.set_title("Evrard collapse: kinetic, thermal, potential and total energy")
-    return fig
 
 
 def write_report(results: list[dict], out_dir, meta: dict, plots: bool = True, log=print) -> Path:

@@ -1,0 +1,106 @@
+"""The Sedov-Taylor blast in 2D and 3D (configs sedov_2d, sedov_3d) against the similarity solution."""
+
+from __future__ import annotations
+
+from functools import partial
+
+import numpy as np
+
+from ...analysis.sedov import SedovSolution
+from ..metrics import l1_error, peak_radius, radial_distance, radial_profile
+from .common import (
+    Problem,
+    add_orders,
+    base_result,
+    config_path,
+    config_t_end,
+    log_line,
+    nan_metrics,
+    radial_density_figure,
+    resolution_overrides,
+    run_simulation,
+    settings_for,
+)
+
+SETTINGS = {
+    "sedov_2d": {"default": {"resolutions": (64, 128)}, "quick": {"resolutions": (32, 64)}},
+    "sedov_3d": {"default": {"resolutions": (24, 32)}, "quick": {"resolutions": (16, 24)}},
+}
+"""Default and quick settings (resolutions, and t_end where the problem sets one)."""
+
+
+def validate_sedov(dimension: int = 3, resolutions=None, device=None, quick: bool = False, configs_dir=None,
+                   t_end: float | None = None, log=None) -> dict:
+    """Sedov-Taylor blast (configs sedov_2d / sedov_3d) against the similarity solution at t_end.
+
+    Shock radius: the radius of the maximum of the radially binned density (bin width = the initial
+    lattice spacing, parabola-refined; `peak_radius`), relative to SedovSolution.shock_radius(t_end);
+    the radius of the single densest particle is reported too. L1 density over the particles with
+    r < 1.2 R_exact. Peak density (binned, and the densest particle) over the strong-shock
+    compression (gamma + 1)/(gamma - 1).
+    """
+    problem = f"sedov_{dimension}d"
+    settings = settings_for(SETTINGS, problem, quick)
+    resolutions = tuple(resolutions or settings["resolutions"])
+    config = config_path(problem, configs_dir)
+    columns = [["shock_radius", "R shock", ".4f"], ["shock_radius_exact", "R exact", ".4f"],
+               ["shock_radius_rel_error", "R rel err", "+.3f"], ["r_max_particle", "R (densest particle)", ".4f"],
+               ["l1_density", "L1 rho (r<1.2R)", ".3e"], ["order_l1_density", "order", ".2f"],
+               ["peak_ratio", "peak/compr. (binned)", ".3f"], ["peak_ratio_particle", "peak/compr. (particle)", ".3f"],
+               ["finite", "finite", ""]]
+    result = None
+    best = None
+    for n in resolutions:
+        overrides = resolution_overrides(n, t_end)
+        log_line(log, f"  {problem}: resolution {n}")
+        t_stop = config_t_end(config, overrides)
+        sim, record = run_simulation(config, overrides, device, [t_stop])
+        s = sim.scene.config.scene
+        gamma = sim.gamma
+        exact = SedovSolution(dimension, gamma, energy=s.energy, density=s.density)
+        big_r = exact.shock_radius(t_stop)
+        compression = (gamma + 1.0) / (gamma - 1.0)
+        if result is None:
+            result = base_result(
+                problem, "sedov", config, device, t_stop, "particles per unit length (lattice)",
+                {"l1": "density, over the particles with r < 1.2 R_exact",
+                 "shock_radius": "radius of the maximum of the radially binned density (bins one lattice "
+                                 "spacing wide, mean density per bin, parabola-refined peak)",
+                 "r_max_particle": "radius of the particle with the largest density",
+                 "peak_ratio": "max density (binned profile / single particle) over (gamma+1)/(gamma-1)"},
+                columns)
+        record.update(resolution=n, shock_radius_exact=big_r, compression=compression)
+        if record["finite"]:
+            r = radial_distance(sim.get("position"), sim.scene.info["centre"])
+            rho = sim.get("density")
+            spacing = s.box_size / s.resolution
+            r_max = 0.5 * s.box_size
+            centres, prof, _ = radial_profile(r, rho, r_max, max(4, int(round(r_max / spacing))))
+            rho_e = exact.sample(r, t_stop)[0]
+            inside = r < 1.2 * big_r
+            k = int(np.argmax(rho))
+            radius = peak_radius(centres, prof)
+            record.update(
+                shock_radius=radius,
+                shock_radius_rel_error=radius / big_r - 1.0,
+                r_max_particle=float(r[k]),
+                l1_density=l1_error(rho, rho_e, inside),
+                peak_ratio=float(np.nanmax(prof)) / compression,
+                peak_ratio_particle=float(rho[k]) / compression,
+            )
+            best = (sim, r, rho, centres, prof, exact, t_stop, big_r)
+        nan_metrics(record, ("shock_radius", "shock_radius_rel_error", "r_max_particle", "l1_density",
+                              "peak_ratio", "peak_ratio_particle"))
+        result["runs"].append(record)
+    add_orders(result["runs"], ("l1_density",))
+    if best is not None:
+        sim, r, rho, centres, prof, exact, t_stop, big_r = best
+        re = np.linspace(0.0, float(centres[-1]), 1001)
+        result["plot"] = {"resolution": sim.scene.config.scene.resolution, "time": t_stop, "r": r, "density": rho,
+                          "r_bins": centres, "density_bins": prof, "r_exact": re,
+                          "density_exact": exact.sample(re, t_stop)[0], "shock_radius_exact": big_r}
+    return result
+
+
+PROBLEM = Problem(kind="sedov", runs={"sedov_2d": partial(validate_sedov, 2), "sedov_3d": partial(validate_sedov, 3)},
+                  figure=radial_density_figure, settings=SETTINGS)
