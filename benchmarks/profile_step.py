@@ -39,6 +39,7 @@ import gc
 import json
 import math
 import re
+import subprocess
 import sys
 import time
 import traceback
@@ -186,6 +187,22 @@ def instrumented(sim, steps: int):
 
 
 @contextlib.contextmanager
+def calls_of(owner, attr: str):
+    """Counts calls of owner.attr while the context lasts (yields a one-element list)."""
+    original, count = getattr(owner, attr), [0]
+
+    def counted(*args, **kwargs):
+        count[0] += 1
+        return original(*args, **kwargs)
+
+    setattr(owner, attr, counted)
+    try:
+        yield count
+    finally:
+        setattr(owner, attr, original)
+
+
+@contextlib.contextmanager
 def no_new_captures(integrator):
     """Steps whose launch sequence has no graph yet run eagerly (not captured) while this lasts:
     no graph capture under activity timing. Eager and replayed steps compute the same."""
@@ -250,11 +267,11 @@ def profile_case(case: str, target: int, args, device) -> dict | None:
         row["graph"] = graphs
         steps = args.steps
         generation, replays = sim.solver.grid_generation, sim.integrator.graph_replays
-        with LaunchCounter() as watch:  # in graph mode a step makes one Python-level call: no overhead
+        with calls_of(wp, "capture_begin") as captures:
             row["ms_per_step"] = 1e3 * wall_per_step(sim, steps)
         row["grid_resizes"] = sim.solver.grid_generation - generation
         row["graph_replays_per_step"] = (sim.integrator.graph_replays - replays) / steps
-        row["graph_captures"] = watch.totals()["capture"]
+        row["graph_captures"] = captures[0]
         passes = {}
         if graphs:
             with no_new_captures(sim.integrator):
@@ -323,13 +340,13 @@ def print_case(row: dict):
 
 
 def print_summary(rows: list[dict], meta: dict):
-    print(f"\n## step profile on {meta['device_name']} ({meta['device']}), warp {meta['warp']}, "
-          f"driver {meta['driver']}, CUDA toolkit {meta['toolkit']}\n")
+    print(f"\n## step profile on {meta['device_name']} ({meta['device']}), warp {meta['warp']}, NVIDIA driver "
+          f"{meta['nvidia_driver']} (CUDA {meta['driver']}), CUDA toolkit {meta['toolkit']}\n")
     print("| case | N | precision | scheme | graph | ms/step | GPU busy ms/step | eager ms/step | eager GPU ms/step | "
           "particle-steps/s | force evals/s | launches/step | D2H in steps | D2H per check | setup s | device | warp | "
           "driver |")
     print("| --- | ---: | --- | --- | --- |" + " ---: |" * 10 + " --- | --- | --- |")
-    tail = f" {meta['device_name']} | {meta['warp']} | {meta['driver']} |"
+    tail = f" {meta['device_name']} | {meta['warp']} | {meta['nvidia_driver']} (CUDA {meta['driver']}) |"
     for r in rows:
         if "error" in r:
             print(f"| {r['case']} | ~{r['target']:g} | error: {r['error']} |")
@@ -379,6 +396,16 @@ FIRST = ("box", "sedov_3d", "kelvin_helmholtz", "evrard_tree", "evrard", "sod")
 """Measured first (the issue's figures), so that a spent --budget-s loses the others."""
 
 
+def nvidia_driver() -> str | None:
+    """The NVIDIA driver's version from nvidia-smi (None without one)."""
+    try:
+        found = subprocess.run(["nvidia-smi", "--query-gpu=driver_version", "--format=csv,noheader"],
+                               capture_output=True, text=True, timeout=20)
+        return found.stdout.strip().splitlines()[0] if found.returncode == 0 and found.stdout.strip() else None
+    except (OSError, subprocess.SubprocessError):
+        return None
+
+
 def all_cases() -> list[str]:
     names = sorted(p.stem for p in CONFIGS.glob("*.toml")) + list(VARIANTS)
     rest = [n for n in names if n not in FIRST]
@@ -410,11 +437,12 @@ def main():
         parser.error(f"unknown cases {', '.join(unknown)}: choose from {', '.join(all_cases())}")
     driver = wp.get_cuda_driver_version() if device.is_cuda else None
     toolkit = wp.get_cuda_toolkit_version() if device.is_cuda else None
-    meta = {"device": str(device), "device_name": device.name, "warp": wp.__version__,
+    meta = {"device": str(device), "device_name": device.name, "warp": wp.__version__, "nvidia_driver": nvidia_driver(),
             "driver": ".".join(map(str, driver)) if isinstance(driver, tuple) else driver,
             "toolkit": ".".join(map(str, toolkit)) if isinstance(toolkit, tuple) else toolkit,
             "steps": args.steps, "warmup": args.warmup}
-    print(f"device: {device} ({device.name}), warp {wp.__version__}, driver {meta['driver']}, "
+    print(f"device: {device} ({device.name}), warp {wp.__version__}, NVIDIA driver {meta['nvidia_driver']}, "
+          f"CUDA driver API {meta['driver']}, "
           f"toolkit {meta['toolkit']}; cases {','.join(cases)}; sizes {sizes}; {args.steps} steps", flush=True)
     start = time.perf_counter()
     rows = []
