@@ -9,6 +9,7 @@ Shapes: N particles, d the dimension; "vector" fields have d components.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 from typing import Any, Callable
@@ -89,6 +90,22 @@ class Field:
         if self.neighbours is not None and self.neighbours not in SWEEPS:
             raise ValueError(f"field {self.name!r}: neighbours = {self.neighbours!r} must be None or one of "
                              f"{', '.join(SWEEPS)}")
+
+
+def field_dtype(kind: str, dimension: int, precision: str):
+    """The Warp dtype of a field of `kind`."""
+    return {"vector": vector_type(dimension, precision), "scalar": scalar_type(precision), "int": wp.int32,
+            "tensor": tensor_type(dimension, precision)}[kind]
+
+
+@functools.cache
+def arrays_struct(name: str, fields: tuple[Field, ...], dimension: int, precision: str):
+    """A wp.struct holding one array per field, named as the fields: how a group of fields (a term's,
+    the core's) travels into a sweep as one kernel argument. Members of fields a run does not
+    allocate stay empty arrays, which the generated code of a disabled term never touches."""
+    members = {f.name: wp.array(dtype=field_dtype(f.kind, dimension, precision)) for f in fields}
+    cls = type(name, (), {"__annotations__": members, "__module__": __name__, "__qualname__": name})
+    return wp.struct(cls)
 
 
 CORE_FIELDS = (
@@ -180,11 +197,8 @@ class ParticleState:
         self._allocate(self.capacity)
 
     def _allocate(self, capacity: int) -> None:
-        vec = vector_type(self.layout.dimension, self.layout.precision)
-        scalar = scalar_type(self.layout.precision)
-        tensor = tensor_type(self.layout.dimension, self.layout.precision)
         for f in self.layout.fields:
-            dtype = {"vector": vec, "scalar": scalar, "int": wp.int32, "tensor": tensor}[f.kind]
+            dtype = field_dtype(f.kind, self.layout.dimension, self.layout.precision)
             setattr(self, f.name, wp.zeros(capacity, dtype=dtype, device=self.device))
 
     @property

@@ -97,12 +97,17 @@ def test_inviscid_force_kernel_has_no_viscosity_code(sims, device):
 
 
 def _stores(body):
-    """Names of the arrays the kernel writes."""
-    return set(re.findall(r"array_store\(\s*var_(\w+)", body))
+    """Names of the arrays the kernel writes: a kernel argument's, or a struct member's (the sweeps'
+    `fields.<group>.<field>`: `var_k = &((var_s).name); var_m = wp::load(var_k); array_store(var_m ...`)."""
+    members = dict(re.findall(r"var_(\w+) = &\(\(var_\w+\)\.(\w+)\);", body))
+    loaded = {m: members[k] for m, k in re.findall(r"var_(\w+) = wp::load\(var_(\w+)\);", body) if k in members}
+    return {loaded.get(name, name) for name in re.findall(r"array_store\(\s*var_(\w+)", body)}
 
 
 def _reads(body, name):
-    return re.search(r"\(\s*var_" + name + r"\s*,", body) is not None
+    """The kernel takes array `name`: as a kernel argument, or as a member of the sweeps' `fields` struct."""
+    return (re.search(r"\(\s*var_" + name + r"\s*,", body) is not None
+            or re.search(r"&\(\(var_\w+\)\." + name + r"\)", body) is not None)
 
 
 def _members_read(source):

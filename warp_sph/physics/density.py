@@ -19,8 +19,8 @@ the viscosity's reconstruction stores the same gradient of v for the force sweep
 Threads run in hash-grid cell order so that neighbouring threads read neighbouring memory. On
 several processes the grid also holds ghosts (slots >= params.core.owned_count, see state.py):
 they are neighbours j only, and their threads return at once.
-The kernel's arguments are named after the state fields (the solver passes them by name): grid and
-parameters, then the fields it reads, then those it writes.
+The kernel takes the grid, the parameters, the state's arrays as one struct (`fields.core.<field>`,
+`fields.<term>.<field>`: physics/spec.py sweep_arrays_type) and the h-solve's status counters.
 """
 
 import functools
@@ -28,15 +28,15 @@ import functools
 import warp as wp
 
 from ..neighbors import grid_point_function
-from ..precision import scalar_type, tensor_type, vector_type
+from ..precision import scalar_type, vector_type
 from ..smoothing import get_smoothing_kernel
 from ..space import space_functions
 from .conductivity import conductivity_functions
 from .gradient import integral_gradient_functions
 from .eos import eos_functions
 from .smoothing_length import AT_CAP, UNCONVERGED, eta_power_function
-from .viscosity import cullen_dehnen_functions, reconstruction_functions
-from .spec import PhysicsSpec, physics_parameters_type
+from .viscosity import cullen_dehnen_functions, reconstruction_functions, viscosity_functions
+from .spec import PhysicsSpec, physics_parameters_type, sweep_arrays_type
 
 
 @functools.cache
@@ -44,6 +44,7 @@ def density_kernel(spec: PhysicsSpec):
     scalar = scalar_type(spec.precision)
     vec = vector_type(spec.dimension, spec.precision)
     params_type = physics_parameters_type(spec.dimension, spec.precision)
+    arrays_type = sweep_arrays_type(spec.dimension, spec.precision)
     smoothing = get_smoothing_kernel(spec.smoothing_kernel)
     kernel_value, kernel_derivative = smoothing.warp_functions(spec.dimension, spec.precision)
     displacement, _ = space_functions(spec.dimension, spec.precision, spec.periodic)
@@ -57,13 +58,13 @@ def density_kernel(spec: PhysicsSpec):
     cullen_dehnen = spec.viscosity is not None and spec.viscosity.cullen_dehnen
     reconstruction = spec.viscosity is not None and spec.viscosity.reconstruction
     # The linearly exact velocity gradient (Cullen-Dehnen's trigger, the reconstruction's slopes).
-    corrected = cullen_dehnen or reconstruction
+    corrected = spec.viscosity is not None and spec.viscosity.corrected_gradients
+    raised_alpha = viscosity_functions(spec.viscosity, spec.precision).raised_alpha if cullen_dehnen else None
     # The standard SPH estimates of div v and |curl v|, unless the corrected gradient gives them.
     gradients = spec.velocity_gradients and not corrected
     cd = cullen_dehnen_functions(spec.dimension, spec.precision) if corrected else None
     flatten = reconstruction_functions(spec.dimension, spec.precision).flatten if reconstruction else None
     matrix = cd.matrix if corrected else wp.types.matrix(shape=(1, 1), dtype=scalar)  # unused placeholder
-    tensor = tensor_type(spec.dimension, spec.precision)
     conductivity = spec.conductivity is not None
     grad3 = wp.types.vector(3, scalar)
     dimension = spec.dimension
@@ -89,37 +90,28 @@ def density_kernel(spec: PhysicsSpec):
     def compute_density(
         grid: wp.uint64,
         params: params_type,
-        position: wp.array(dtype=vec),
-        velocity: wp.array(dtype=vec),
-        mass: wp.array(dtype=scalar),
-        entropy: wp.array(dtype=scalar),
-        smoothing_length: wp.array(dtype=scalar),
-        density: wp.array(dtype=scalar),
-        pressure: wp.array(dtype=scalar),
-        sound_speed: wp.array(dtype=scalar),
-        omega: wp.array(dtype=scalar),
-        velocity_divergence: wp.array(dtype=scalar),
-        velocity_curl: wp.array(dtype=scalar),
-        specific_energy: wp.array(dtype=scalar),
-        previous_acceleration: wp.array(dtype=vec),
-        alpha: wp.array(dtype=scalar),
-        alpha_local: wp.array(dtype=scalar),
-        alpha_rate: wp.array(dtype=scalar),
-        velocity_gradient: wp.array(dtype=tensor),
-        neighbour_h: wp.array(dtype=scalar),
+        fields: arrays_type,
         h_status: wp.array(dtype=wp.int32),
-        gradient_matrix: wp.array(dtype=tensor),
     ):
         i = wp.hash_grid_point_id(grid, wp.tid())
+        core = fields.core
+        if wp.static(spec.viscosity is not None):
+            visc = fields.viscosity
+        if wp.static(spec.conductivity is not None):
+            cond = fields.conductivity
+        if wp.static(spec.adaptive_h):
+            grad_h = fields.adaptive_h
+        if wp.static(spec.integral_gradient):
+            ia_arrays = fields.integral_gradient
         if i >= params.core.owned_count:
             return  # a ghost: its owner computes it
-        x_i = position[i]
+        x_i = core.position[i]
         v_i = vec()
         if wp.static(gradients or corrected):
-            v_i = velocity[i]
+            v_i = core.velocity[i]
         a_i = vec()
         if wp.static(cullen_dehnen):
-            a_i = previous_acceleration[i]
+            a_i = visc.previous_acceleration[i]
         div_sum = scalar(0.0)
         curl_sum = grad3(zero, zero, zero)
         c_sum = matrix()
@@ -127,10 +119,10 @@ def density_kernel(spec: PhysicsSpec):
         da_sum = matrix()
         tau_sum = ia.matrix()
         p_i = grid_point(x_i, params.core.grid_lower, params.core.grid_scale)
-        h = scalar(smoothing_length[i])
+        h = scalar(core.smoothing_length[i])
         rho = scalar(0.0)
         if wp.static(adaptive):
-            m_i = mass[i]
+            m_i = core.mass[i]
             h = wp.min(h, params.core.h_max)
             # Dynamic (mutable) loop variables must be declared with a constructor in Warp.
             h_lo = scalar(0.0)
@@ -151,29 +143,29 @@ def density_kernel(spec: PhysicsSpec):
                 reach = support * h
                 query = wp.hash_grid_query(grid, p_i, reach * params.core.grid_max_scale)
                 for j in query:
-                    d = displacement(x_i, position[j], params.core.box_length)
+                    d = displacement(x_i, core.position[j], params.core.box_length)
                     r2 = wp.dot(d, d)
                     if r2 < reach * reach:
                         r = wp.sqrt(r2)
                         w = kernel_value(r, h)
                         dw = kernel_derivative(r, h)
-                        rho += mass[j] * w
-                        drho_dh -= mass[j] * (dim * w + r * dw) / h
+                        rho += core.mass[j] * w
+                        drho_dh -= core.mass[j] * (dim * w + r * dw) / h
                         if wp.static(integral):
-                            tau_sum += ia.moment(d, mass[j] * w)
+                            tau_sum += ia.moment(d, core.mass[j] * w)
                         if wp.static(gradients):
                             if r > zero:
-                                v_ij = v_i - velocity[j]
-                                scale = mass[j] * dw / r
+                                v_ij = v_i - core.velocity[j]
+                                scale = core.mass[j] * dw / r
                                 div_sum += scale * wp.dot(v_ij, d)
                                 curl_sum += scale * curl_term(v_ij, d)
                         if wp.static(corrected):
                             if r > zero:
-                                grad_w = d * (mass[j] * dw / r)
+                                grad_w = d * (core.mass[j] * dw / r)
                                 c_sum += wp.outer(-d, grad_w)
-                                dv_sum += wp.outer(velocity[j] - v_i, grad_w)
+                                dv_sum += wp.outer(core.velocity[j] - v_i, grad_w)
                                 if wp.static(cullen_dehnen):
-                                    da_sum += wp.outer(previous_acceleration[j] - a_i, grad_w)
+                                    da_sum += wp.outer(visc.previous_acceleration[j] - a_i, grad_w)
                 target = m_i * eta_power(params.adaptive_h.eta / h)
                 mismatch = rho - target
                 if wp.abs(mismatch) <= params.adaptive_h.tolerance * target:
@@ -195,66 +187,66 @@ def density_kernel(spec: PhysicsSpec):
                     wp.atomic_add(h_status, AT_CAP, 1)
                 else:
                     wp.atomic_add(h_status, UNCONVERGED, 1)
-            smoothing_length[i] = h
-            neighbour_h[i] = h  # the reach sweep raises it to the largest h_j that reaches i
+            core.smoothing_length[i] = h
+            grad_h.neighbour_h[i] = h  # the reach sweep raises it to the largest h_j that reaches i
             om = one + h / (dim * rho) * drho_dh
             if not converged and h >= params.core.h_max * scalar(0.999):
                 # h is pinned at the cap and no longer a function of rho: no grad-h term.
                 om = one
-            omega[i] = wp.max(om, scalar(0.1))
+            grad_h.omega[i] = wp.max(om, scalar(0.1))
         else:
             reach = support * h
             reach2 = reach * reach
             query = wp.hash_grid_query(grid, p_i, params.core.query_radius)
             for j in query:
-                d = displacement(x_i, position[j], params.core.box_length)
+                d = displacement(x_i, core.position[j], params.core.box_length)
                 r2 = wp.dot(d, d)
                 # Most candidates from the query's cells lie outside the support: test r^2 first.
                 if r2 < reach2:
                     r = wp.sqrt(r2)
                     w = kernel_value(r, h)
-                    rho += mass[j] * w
+                    rho += core.mass[j] * w
                     if wp.static(integral):
-                        tau_sum += ia.moment(d, mass[j] * w)
+                        tau_sum += ia.moment(d, core.mass[j] * w)
                     if wp.static(gradients):
                         if r > zero:
-                            v_ij = v_i - velocity[j]
-                            scale = mass[j] * kernel_derivative(r, h) / r
+                            v_ij = v_i - core.velocity[j]
+                            scale = core.mass[j] * kernel_derivative(r, h) / r
                             div_sum += scale * wp.dot(v_ij, d)
                             curl_sum += scale * curl_term(v_ij, d)
                     if wp.static(corrected):
                         if r > zero:
-                            grad_w = d * (mass[j] * kernel_derivative(r, h) / r)
+                            grad_w = d * (core.mass[j] * kernel_derivative(r, h) / r)
                             c_sum += wp.outer(-d, grad_w)
-                            dv_sum += wp.outer(velocity[j] - v_i, grad_w)
+                            dv_sum += wp.outer(core.velocity[j] - v_i, grad_w)
                             if wp.static(cullen_dehnen):
-                                da_sum += wp.outer(previous_acceleration[j] - a_i, grad_w)
+                                da_sum += wp.outer(visc.previous_acceleration[j] - a_i, grad_w)
         if wp.static(gradients):
-            velocity_divergence[i] = -div_sum / rho
-            velocity_curl[i] = wp.length(curl_sum) / rho
+            visc.velocity_divergence[i] = -div_sum / rho
+            visc.velocity_curl[i] = wp.length(curl_sum) / rho
         if wp.static(integral):
-            gradient_matrix[i] = ia.store(tau_sum, rho, h)
-        p = eos_pressure(entropy[i], rho, params.core.gamma)
-        density[i] = rho
-        pressure[i] = p
+            ia_arrays.gradient_matrix[i] = ia.store(tau_sum, rho, h)
+        p = eos_pressure(core.entropy[i], rho, params.core.gamma)
+        core.density[i] = rho
+        core.pressure[i] = p
         if wp.static(conductivity):
-            specific_energy[i] = specific_energy_of(p, rho, params.core.gamma)
+            cond.specific_energy[i] = specific_energy_of(p, rho, params.core.gamma)
         c = eos_sound_speed(p, rho, params.core.gamma)
-        sound_speed[i] = c
+        core.sound_speed[i] = c
         if wp.static(corrected):
             grad_v = cd.gradient(c_sum, dv_sum, rho)
             if wp.static(reconstruction):
-                velocity_gradient[i] = flatten(grad_v)
+                visc.velocity_gradient[i] = flatten(grad_v)
             if wp.static(spec.velocity_gradients):
-                velocity_divergence[i] = cd.divergence(grad_v)
-                velocity_curl[i] = cd.curl_magnitude(grad_v)
+                visc.velocity_divergence[i] = cd.divergence(grad_v)
+                visc.velocity_curl[i] = cd.curl_magnitude(grad_v)
         if wp.static(cullen_dehnen):
             grad_a = cd.gradient(c_sum, da_sum, rho)
             alpha_loc = cd.local_alpha(params.viscosity, grad_v, grad_a, c, h)
             # alpha itself is state: the step raises it to alpha_local (integrators.py), so that an
             # evaluation (also one for output) is a function of the state only.
-            alpha_local[i] = alpha_loc
-            alpha_i = wp.clamp(wp.max(alpha[i], alpha_loc), params.viscosity.alpha_min, params.viscosity.alpha)
-            alpha_rate[i] = cd.decay_rate(params.viscosity, alpha_i, alpha_loc, c, h)
+            visc.alpha_local[i] = alpha_loc
+            alpha_i = raised_alpha(params.viscosity, visc.alpha[i], alpha_loc)
+            visc.alpha_rate[i] = cd.decay_rate(params.viscosity, alpha_i, alpha_loc, c, h)
 
     return compute_density

@@ -12,16 +12,18 @@ so the pairwise forces stay antisymmetric (momentum exact) and dE/dt = 0 without
 The signal velocity v_sig,i = max_j (c_i + c_j min(1, h_i / h_j) - 3 min(w_ij, 0)) (Monaghan 1997, with
 the sparser neighbour's sound speed weighted by the h ratio) sets the time step. With adaptive h and
 the solver's local reach each particle queries its own radius (smoothing_length.py: neighbour_h).
-Artificial viscosity, its switches and its reconstruction (viscosity.py) and artificial conductivity and its switch (conductivity.py)
-are compiled in only when enabled; their pair terms are the wp.funcs of their modules. With
+Artificial viscosity, its switches and its reconstruction (viscosity.py) and artificial conductivity
+and its switch (conductivity.py) are compiled in only when enabled; their pair terms are the wp.funcs
+of their modules. With
 adaptive h the pressure terms carry the grad-h factors: P_i / (Omega_i rho_i^2) (Springel &
 Hernquist 2002; Price 2012), which keeps energy conservation exact in the time-continuous limit.
 With `smoothing.gradient = "integral"` the pressure terms use the integral-approximation gradients
 C_i (r_j - r_i) W instead, and the entropy takes up the difference of the two compression rates
 (gradient.py).
-The kernel's arguments are named after the state fields (the solver passes them by name): grid and
-parameters, then the fields it reads, then those it writes. Ghosts (slots >= params.core.owned_count,
-other processes' particles) are neighbours j only; their threads return at once.
+The kernel takes the grid, the parameters (`params.<term>.<key>`) and the state's arrays as one struct,
+`fields.core.<field>` and `fields.<term>.<field>` (physics/spec.py sweep_arrays_type, derived from the
+Field declarations). Ghosts (slots >= params.core.owned_count, other processes' particles) are
+neighbours j only; their threads return at once.
 """
 
 import functools
@@ -34,7 +36,7 @@ from ..smoothing import get_smoothing_kernel
 from ..space import space_functions
 from .conductivity import conductivity_functions, switch_functions
 from .gradient import integral_gradient_functions
-from .spec import PhysicsSpec, physics_parameters_type
+from .spec import PhysicsSpec, physics_parameters_type, sweep_arrays_type
 from .viscosity import reconstruction_functions, viscosity_functions
 
 
@@ -43,6 +45,7 @@ def force_kernel(spec: PhysicsSpec):
     scalar = scalar_type(spec.precision)
     vec = vector_type(spec.dimension, spec.precision)
     params_type = physics_parameters_type(spec.dimension, spec.precision)
+    arrays_type = sweep_arrays_type(spec.dimension, spec.precision)
     smoothing = get_smoothing_kernel(spec.smoothing_kernel)
     kernel_value, kernel_derivative = smoothing.warp_functions(spec.dimension, spec.precision)
     displacement, _ = space_functions(spec.dimension, spec.precision, spec.periodic)
@@ -52,87 +55,61 @@ def force_kernel(spec: PhysicsSpec):
     one = scalar(1.0)
     half = scalar(0.5)
     three = scalar(3.0)
+    # The compile-time choices (wp.static below drops what they switch off) and the terms' wp.funcs.
     viscous = spec.viscosity is not None
     adaptive = spec.adaptive_h
     balsara = viscous and spec.viscosity.balsara
     time_dependent = viscous and spec.viscosity.time_dependent_alpha
     # Cullen-Dehnen: the density sweep sets alpha_local and the rate; a pair uses max(alpha, alpha_local).
     cullen_dehnen = viscous and spec.viscosity.cullen_dehnen
+    reconstruction = viscous and spec.viscosity.reconstruction
     conductivity = spec.conductivity is not None
-    entropy_changes = spec.entropy_changes
-    single_h = spec.single_h
-    viscosity = viscosity_functions(spec.viscosity, spec.precision) if viscous else None
-    viscosity_pair = viscosity.pair if viscous else None
-    balsara_factor = viscosity.balsara_factor if viscous else None
-    alpha_rate_of = viscosity.alpha_rate if viscous else None
-    conduction_pair = conductivity_functions(spec.precision, spec.conductivity.signal)[1] if conductivity else None
     conduction_switch = conductivity and spec.conductivity.switched
     # The conductivity switch's limiter reads the viscosity's per-particle alpha (SPHENIX).
     conduction_viscous_cut = conduction_switch and time_dependent
+    entropy_changes = spec.entropy_changes
+    single_h = spec.single_h
+    viscosity = viscosity_functions(spec.viscosity, spec.precision) if viscous else None
+    conduction_pair = conductivity_functions(spec.precision, spec.conductivity.signal)[1] if conductivity else None
     switch = switch_functions(spec.precision) if conduction_switch else None
-    laplacian_pair = switch.laplacian_pair if conduction_switch else None
-    conduction_alpha_rate_of = switch.alpha_rate if conduction_switch else None
-    viscous_cut = switch.viscous_cut if conduction_switch else None
-    reconstruction = viscous and spec.viscosity.reconstruction
-    reconstructed_approach = reconstruction_functions(spec.dimension, spec.precision).approach \
-        if reconstruction else None
+    slopes = reconstruction_functions(spec.dimension, spec.precision) if reconstruction else None
     tensor = tensor_type(spec.dimension, spec.precision)
     inverse_dim = scalar(1.0 / spec.dimension)
     integral = spec.integral_gradient
     ia = integral_gradient_functions(spec.dimension, spec.precision)
 
-    @wp.func
-    def alpha_of_j(alpha: wp.array(dtype=scalar), alpha_local: wp.array(dtype=scalar), j: int, params: params_type):
-        """The time-dependent viscosity alpha of particle j as its pairs use it."""
-        alpha_j = alpha[j]
-        if wp.static(cullen_dehnen):
-            alpha_j = wp.clamp(wp.max(alpha_j, alpha_local[j]), params.viscosity.alpha_min, params.viscosity.alpha)
-        return alpha_j
-
     @wp.kernel(module="unique", enable_backward=False)
     def compute_forces(
         grid: wp.uint64,
         params: params_type,
-        position: wp.array(dtype=vec),
-        velocity: wp.array(dtype=vec),
-        mass: wp.array(dtype=scalar),
-        smoothing_length: wp.array(dtype=scalar),
-        density: wp.array(dtype=scalar),
-        pressure: wp.array(dtype=scalar),
-        sound_speed: wp.array(dtype=scalar),
-        omega: wp.array(dtype=scalar),
-        velocity_divergence: wp.array(dtype=scalar),
-        velocity_curl: wp.array(dtype=scalar),
-        alpha: wp.array(dtype=scalar),
-        specific_energy: wp.array(dtype=scalar),
-        conduction_alpha: wp.array(dtype=scalar),
-        acceleration: wp.array(dtype=vec),
-        signal_velocity: wp.array(dtype=scalar),
-        entropy_rate: wp.array(dtype=scalar),
-        alpha_rate: wp.array(dtype=scalar),
-        alpha_local: wp.array(dtype=scalar),
-        velocity_gradient: wp.array(dtype=tensor),
-        conduction_alpha_rate: wp.array(dtype=scalar),
-        neighbour_h: wp.array(dtype=scalar),
-        gradient_matrix: wp.array(dtype=tensor),
+        fields: arrays_type,
     ):
         i = wp.hash_grid_point_id(grid, wp.tid())
+        core = fields.core
+        if wp.static(spec.viscosity is not None):
+            visc = fields.viscosity
+        if wp.static(spec.conductivity is not None):
+            cond = fields.conductivity
+        if wp.static(spec.adaptive_h):
+            grad_h = fields.adaptive_h
+        if wp.static(spec.integral_gradient):
+            ia_arrays = fields.integral_gradient
         if i >= params.core.owned_count:
             return  # a ghost: its owner computes it
-        x_i = position[i]
-        v_i = velocity[i]
-        h_i = smoothing_length[i]
-        rho_i = density[i]
-        c_i = sound_speed[i]
-        p_over_rho2_i = pressure[i] / (rho_i * rho_i)
+        x_i = core.position[i]
+        v_i = core.velocity[i]
+        h_i = core.smoothing_length[i]
+        rho_i = core.density[i]
+        c_i = core.sound_speed[i]
+        p_over_rho2_i = core.pressure[i] / (rho_i * rho_i)
         # The IA pairs take P / rho^2 without the grad-h factor (gradient.py).
         p_over_rho2_ia_i = p_over_rho2_i
         if wp.static(adaptive):
-            p_over_rho2_i = p_over_rho2_i / omega[i]
+            p_over_rho2_i = p_over_rho2_i / grad_h.omega[i]
         accel = vec()
         ia_matrix_i = tensor()
         if wp.static(integral):
-            ia_matrix_i = gradient_matrix[i]
+            ia_matrix_i = ia_arrays.gradient_matrix[i]
         compression_excess = zero
         heating = zero
         conduction = zero
@@ -140,41 +117,39 @@ def force_kernel(spec: PhysicsSpec):
         alpha_u_i = zero
         laplacian_u = zero
         if wp.static(conductivity):
-            u_i = specific_energy[i]
+            u_i = cond.specific_energy[i]
             alpha_u_i = params.conductivity.alpha
         if wp.static(conduction_switch):
-            alpha_u_i = conduction_alpha[i]
+            alpha_u_i = cond.conduction_alpha[i]
         f_i = one
         alpha_i = zero
         if wp.static(viscous):
             alpha_i = params.viscosity.alpha
         if wp.static(balsara):
-            f_i = balsara_factor(velocity_divergence[i], velocity_curl[i], c_i, h_i)
+            f_i = viscosity.balsara_factor(visc.velocity_divergence[i], visc.velocity_curl[i], c_i, h_i)
         if wp.static(time_dependent):
-            alpha_i = alpha[i]
-        if wp.static(cullen_dehnen):
-            alpha_i = wp.clamp(wp.max(alpha_i, alpha_local[i]), params.viscosity.alpha_min, params.viscosity.alpha)
+            alpha_i = viscosity.particle_alpha(params.viscosity, visc.alpha, visc.alpha_local, i)
         v_sig_max = c_i
         grad_v_i = tensor()
         spacing_i = zero
         if wp.static(reconstruction):
-            grad_v_i = velocity_gradient[i]
-            spacing_i = wp.pow(mass[i] / rho_i, inverse_dim) / h_i
+            grad_v_i = visc.velocity_gradient[i]
+            spacing_i = wp.pow(core.mass[i] / rho_i, inverse_dim) / h_i
         query_radius = params.core.query_radius
         if wp.static(adaptive):
             if params.core.local_reach != 0:
-                query_radius = support * neighbour_h[i] * params.core.grid_max_scale
+                query_radius = support * grad_h.neighbour_h[i] * params.core.grid_max_scale
         query = wp.hash_grid_query(
             grid, grid_point(x_i, params.core.grid_lower, params.core.grid_scale), query_radius
         )
         for j in query:
             if j != i:
-                d = displacement(x_i, position[j], params.core.box_length)
+                d = displacement(x_i, core.position[j], params.core.box_length)
                 r2 = wp.dot(d, d)
                 h_j = h_i
                 reach = support * h_i
                 if wp.static(not single_h):
-                    h_j = smoothing_length[j]
+                    h_j = core.smoothing_length[j]
                     reach = support * wp.max(h_i, h_j)
                 # r == 0 (coincident particles) has no direction and zero kernel gradient.
                 if r2 < reach * reach and r2 > zero:
@@ -184,17 +159,17 @@ def force_kernel(spec: PhysicsSpec):
                     dw_j = dw_i
                     if wp.static(not single_h):
                         dw_j = kernel_derivative(r, h_j)
-                    rho_j = density[j]
-                    m_j = mass[j]
-                    c_j = sound_speed[j]
-                    w = wp.dot(v_i - velocity[j], unit)
-                    p_over_rho2_j = pressure[j] / (rho_j * rho_j)
+                    rho_j = core.density[j]
+                    m_j = core.mass[j]
+                    c_j = core.sound_speed[j]
+                    w = wp.dot(v_i - core.velocity[j], unit)
+                    p_over_rho2_j = core.pressure[j] / (rho_j * rho_j)
                     p_over_rho2_ia_j = p_over_rho2_j
                     if wp.static(adaptive):
-                        p_over_rho2_j = p_over_rho2_j / omega[j]
+                        p_over_rho2_j = p_over_rho2_j / grad_h.omega[j]
                     scale = p_over_rho2_i * dw_i + p_over_rho2_j * dw_j
                     if wp.static(integral):
-                        ia_matrix_j = gradient_matrix[j]
+                        ia_matrix_j = ia_arrays.gradient_matrix[j]
                         if ia.usable(ia_matrix_i) and ia.usable(ia_matrix_j):
                             w_i = kernel_value(r, h_i)
                             w_j = w_i
@@ -204,7 +179,7 @@ def force_kernel(spec: PhysicsSpec):
                             g_j = ia.pair_gradient(ia_matrix_j, d, w_j)
                             accel -= m_j * (p_over_rho2_ia_i * g_i + p_over_rho2_ia_j * g_j)
                             # IA's rate of compression of i less the density sum's (gradient.py).
-                            compression_excess += m_j * (p_over_rho2_ia_i * wp.dot(v_i - velocity[j], g_i)
+                            compression_excess += m_j * (p_over_rho2_ia_i * wp.dot(v_i - core.velocity[j], g_i)
                                                          - p_over_rho2_i * dw_i * w)
                             scale = zero
                     approaching = wp.min(w, zero)
@@ -220,45 +195,47 @@ def force_kernel(spec: PhysicsSpec):
                         if w < zero:
                             # eta_crit of the pair is symmetric in i and j, so Pi_ij = Pi_ji (momentum exact).
                             eta_crit = half * (spacing_i + wp.pow(m_j / rho_j, inverse_dim) / h_j)
-                            w_pair = wp.min(zero, reconstructed_approach(grad_v_i, velocity_gradient[j],
-                                                                         v_i - velocity[j], d, r, h_i, h_j, eta_crit))
+                            w_pair = wp.min(zero, slopes.approach(grad_v_i, visc.velocity_gradient[j],
+                                                                  v_i - core.velocity[j], d, r, h_i, h_j, eta_crit))
                     if wp.static(viscous):
                         if w_pair < zero:
                             dw_mean = half * (dw_i + dw_j)
                             alpha_j = zero
                             if wp.static(time_dependent):
-                                alpha_j = alpha_of_j(alpha, alpha_local, j, params)
-                            pi = viscosity_pair(params.viscosity, w_pair, r, half * (h_i + h_j), c_i, c_j, rho_i,
+                                alpha_j = viscosity.particle_alpha(params.viscosity, visc.alpha, visc.alpha_local, j)
+                            pi = viscosity.pair(params.viscosity, w_pair, r, half * (h_i + h_j), c_i, c_j, rho_i,
                                                 rho_j, alpha_i, alpha_j)
                             if wp.static(balsara):
-                                f_j = balsara_factor(velocity_divergence[j], velocity_curl[j], c_j, h_j)
+                                f_j = viscosity.balsara_factor(visc.velocity_divergence[j], visc.velocity_curl[j],
+                                                               c_j, h_j)
                                 pi = pi * half * (f_i + f_j)
                             scale += pi * dw_mean
                             heating += m_j * pi * w * dw_mean
                     if wp.static(conductivity):
-                        u_j = specific_energy[j]
+                        u_j = cond.specific_energy[j]
                         alpha_u = alpha_u_i
                         if wp.static(conduction_switch):
-                            alpha_u = half * (alpha_u_i + conduction_alpha[j])
-                            laplacian_u += laplacian_pair(m_j, rho_j, u_i, u_j, dw_i, r)
+                            alpha_u = half * (alpha_u_i + cond.conduction_alpha[j])
+                            laplacian_u += switch.laplacian_pair(m_j, rho_j, u_i, u_j, dw_i, r)
                         if wp.static(conduction_viscous_cut):
-                            alpha_u = alpha_u * viscous_cut(alpha_i, alpha_of_j(alpha, alpha_local, j, params),
-                                                            params.viscosity.alpha)
-                        conduction += conduction_pair(alpha_u, m_j, pressure[i], pressure[j], rho_i, rho_j, u_i,
-                                                      u_j, dw_i, dw_j, w)
+                            alpha_j_cut = viscosity.particle_alpha(params.viscosity, visc.alpha, visc.alpha_local, j)
+                            alpha_u = alpha_u * switch.viscous_cut(alpha_i, alpha_j_cut, params.viscosity.alpha)
+                        conduction += conduction_pair(alpha_u, m_j, core.pressure[i], core.pressure[j], rho_i, rho_j,
+                                                      u_i, u_j, dw_i, dw_j, w)
                     accel -= (m_j * scale) * unit
-        acceleration[i] = accel
-        signal_velocity[i] = v_sig_max
+        core.acceleration[i] = accel
+        core.signal_velocity[i] = v_sig_max
         if wp.static(entropy_changes):
             gamma = params.core.gamma
             rate = half * heating + conduction
             if wp.static(integral):
                 rate += compression_excess
-            entropy_rate[i] = (gamma - one) / wp.pow(rho_i, gamma - one) * rate
+            core.entropy_rate[i] = (gamma - one) / wp.pow(rho_i, gamma - one) * rate
         if wp.static(time_dependent and not cullen_dehnen):
-            alpha_rate[i] = alpha_rate_of(params.viscosity, velocity_divergence[i], alpha_i, f_i, c_i, h_i)
+            visc.alpha_rate[i] = viscosity.alpha_rate(params.viscosity, visc.velocity_divergence[i], alpha_i, f_i, c_i,
+                                                      h_i)
         if wp.static(conduction_switch):
-            conduction_alpha_rate[i] = conduction_alpha_rate_of(params.conductivity, laplacian_u, alpha_u_i, u_i,
-                                                                v_sig_max, h_i)
+            cond.conduction_alpha_rate[i] = switch.alpha_rate(params.conductivity, laplacian_u, alpha_u_i, u_i,
+                                                              v_sig_max, h_i)
 
     return compute_forces

@@ -27,7 +27,7 @@ from .gravity.solver import GravitySolver
 from .reach import reach_kernel
 from .smoothing_length import AT_CAP, UNCONVERGED
 from .smoothing_length import TERM as adaptive_h_term
-from .spec import RunPlan, physics_parameters
+from .spec import RunPlan, physics_parameters, sweep_arrays
 
 H_HEADROOM = 1.3
 """Adaptive h: the grid reaches this factor beyond the largest h, so h can grow for a batch of steps."""
@@ -86,6 +86,8 @@ class HydroSolver:
             self.gravity = GravitySolver(self.params.gravity, plan.parameter_values(gravity_term), spec.gravity,
                                          spec.dimension, spec.precision, device, particle_count)
         self.h_status = wp.zeros(2, dtype=wp.int32, device=device)
+        self._sweep_arrays_key = None
+        self._sweep_arrays_value = None
         self._h_max_buffer = wp.zeros(1, dtype=wp.float64, device=device)
         self._h_counts = wp.zeros(H_BINS, dtype=wp.int32, device=device) if spec.adaptive_h else None
         self.h_cap_hits = 0
@@ -124,9 +126,18 @@ class HydroSolver:
         h-status counters, and otherwise the state field of that name (None where not allocated).
         Threads cover owned particles and ghosts (the grid's points); ghosts return at once."""
         self.params.core.owned_count = state.owned_count
-        special = {"grid": self.grid.id, "params": self.params, "h_status": self.h_status}
+        special = {"grid": self.grid.id, "params": self.params, "h_status": self.h_status,
+                   "fields": self._sweep_arrays(state)}
         arguments = [special[name] if name in special else state.array(name) for name in argument_names(kernel)]
         wp.launch(kernel, dim=state.total_count, inputs=arguments, device=self.device)
+
+    def _sweep_arrays(self, state: ParticleState):
+        """The state's arrays as the sweeps' one `fields` argument, rebuilt when the arrays change."""
+        key = tuple(getattr(state, f.name).ptr for f in state.layout.fields)
+        if key != self._sweep_arrays_key:
+            self._sweep_arrays_value = sweep_arrays(state, self.spec.dimension, self.spec.precision)
+            self._sweep_arrays_key = key
+        return self._sweep_arrays_value
 
     def compute_density(self, state: ParticleState):
         self._launch(self._density, state)

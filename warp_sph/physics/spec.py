@@ -20,7 +20,7 @@ import numpy as np
 import warp as wp
 
 from ..precision import grid_vector_type, scalar_type, vector_type
-from ..state import CORE_FIELDS, ENTROPY_RATE, FROZEN, StateLayout, start_copy
+from ..state import CORE_FIELDS, ENTROPY_RATE, FROZEN, StateLayout, arrays_struct, start_copy
 from . import conductivity, gradient, smoothing_length, viscosity
 from .gravity import shared as gravity
 from .gravity.shared import GravitySpec
@@ -154,6 +154,41 @@ def declared_fields() -> frozenset[str]:
         candidates += list(term.fields)
     names += [start_copy(f).name for f in candidates if f.rk2_start]
     return frozenset(names)
+
+
+SWEEP_CORE_FIELDS = CORE_FIELDS + (ENTROPY_RATE, FROZEN)
+"""The core's arrays in a sweep's `fields.core`."""
+
+
+def _camel(name: str) -> str:
+    return "".join(part.capitalize() for part in name.split("_"))
+
+
+@functools.cache
+def sweep_arrays_type(dimension: int, precision: str):
+    """A wp.struct of the state's arrays as the sweeps take them, one kernel argument: `fields.core`
+    and one nested struct per term with fields, `fields.<term>.<field>`, derived from the Field
+    declarations (a term's new field needs no new kernel argument)."""
+    members = {"core": arrays_struct("CoreArrays", SWEEP_CORE_FIELDS, dimension, precision)}
+    for term in TERMS:
+        if term.fields:
+            members[term.name] = arrays_struct(f"{_camel(term.name)}Arrays", term.fields, dimension, precision)
+    cls = type("SweepArrays", (), {"__annotations__": members, "__module__": __name__, "__qualname__": "SweepArrays"})
+    return wp.struct(cls)
+
+
+def sweep_arrays(state, dimension: int, precision: str):
+    """The state's allocated arrays in a sweep_arrays_type instance (unallocated ones stay empty)."""
+    struct_type = sweep_arrays_type(dimension, precision)
+    value = struct_type()
+    groups = {"core": SWEEP_CORE_FIELDS} | {term.name: term.fields for term in TERMS if term.fields}
+    for group, fields in groups.items():
+        nested = getattr(value, group)
+        for f in fields:
+            array = getattr(state, f.name)
+            if array is not None:
+                setattr(nested, f.name, array)
+    return value
 
 
 @functools.cache

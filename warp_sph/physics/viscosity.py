@@ -202,7 +202,10 @@ def viscosity_functions(key: ViscositySpec, precision: str) -> SimpleNamespace:
     """The wp.funcs the force sweep calls for viscosity `key`:
 
     pair(params, w, r, h_mean, c_i, c_j, rho_i, rho_j, alpha_i, alpha_j) -> Pi_ij (before the Balsara factor),
-    balsara_factor(div_v, curl_v, c, h) -> f, alpha_rate(params, div_v, alpha, f, c, h) -> d alpha / dt.
+    balsara_factor(div_v, curl_v, c, h) -> f, alpha_rate(params, div_v, alpha, f, c, h) -> d alpha / dt,
+    raised_alpha(params, alpha, alpha_local) -> Cullen-Dehnen's alpha raised to its trigger within
+    [alpha_min, alpha], and particle_alpha(params, alpha, alpha_local, k) -> the alpha particle k's
+    pairs use (the one place that clamp is written).
     """
     scalar = scalar_type(precision)
     params_type = TERM.parameters_type(0, precision)
@@ -210,6 +213,7 @@ def viscosity_functions(key: ViscositySpec, precision: str) -> SimpleNamespace:
     time_dependent = key.time_dependent_alpha
     balsara = key.balsara
     source_limited = key.source_limited
+    cullen_dehnen = key.cullen_dehnen
     half = scalar(0.5)
     zero = scalar(0.0)
 
@@ -240,7 +244,19 @@ def viscosity_functions(key: ViscositySpec, precision: str) -> SimpleNamespace:
             source = source * f
         return source - (alpha - p.alpha_min) * p.decay * c / h
 
-    return SimpleNamespace(pair=pair, balsara_factor=balsara_factor, alpha_rate=alpha_rate)
+    @wp.func
+    def raised_alpha(p: params_type, alpha: scalar, alpha_local: scalar):
+        return wp.clamp(wp.max(alpha, alpha_local), p.alpha_min, p.alpha)
+
+    @wp.func
+    def particle_alpha(p: params_type, alpha: wp.array(dtype=scalar), alpha_local: wp.array(dtype=scalar), k: int):
+        alpha_k = alpha[k]
+        if wp.static(cullen_dehnen):
+            alpha_k = raised_alpha(p, alpha_k, alpha_local[k])
+        return alpha_k
+
+    return SimpleNamespace(pair=pair, balsara_factor=balsara_factor, alpha_rate=alpha_rate,
+                           raised_alpha=raised_alpha, particle_alpha=particle_alpha)
 
 
 @functools.cache
