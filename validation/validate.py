@@ -5,7 +5,7 @@
 Writes OUT/report.md (one markdown table per problem), OUT/results.json and OUT/<problem>.png (plots
 need matplotlib; without it they are skipped with a note). Prints the tables at the end.
 Problems: sod, toro_1..toro_5, sedov_2d, sedov_3d, noh_2d, gresho, kelvin_helmholtz, evrard, polytrope
-(definitions in warp_sph/validation/metrics.py and problems.py). --quick: small sizes (about 2-3
+(definitions in warp_sph/validation/metrics.py and problems/). --quick: small sizes (about 2-3
 minutes on a 2-core CPU with a warm kernel cache).
 """
 
