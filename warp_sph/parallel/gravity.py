@@ -38,7 +38,6 @@ class DistributedGravity:
 
     def __init__(self, gravity, comm, dimension: int, precision: str, device, total_count: int, timers=None):
         self.inner = gravity
-        self.table = gravity.table
         self.key = gravity.key
         self.params = gravity.params
         self.tree = gravity.tree
