@@ -447,8 +447,8 @@ def reopen_run_directory(path: str | os.PathLike, checkpoint: Checkpoint) -> Run
             f"{PVD_NAME} lists {listed} and {TOTALS_NAME} has {rows} rows at or before that time"))
     snap_dir = path / SNAPSHOT_DIR
     if snap_dir.is_dir():
-        for p in snap_dir.glob("snapshot_*.vtp"):
-            m = re.fullmatch(r"snapshot_(\d+)\.vtp", p.name)
+        for p in snap_dir.glob("snapshot_*.*"):  # .vtp, and .hdf5 of output.formats = [..., "hdf5"]
+            m = re.fullmatch(r"snapshot_(\d+)\.(vtp|hdf5)", p.name)
             if m and int(m.group(1)) >= snapshots:
                 p.unlink()
         remove_pieces(snap_dir, from_index=snapshots)

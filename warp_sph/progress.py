@@ -155,8 +155,8 @@ def _files_text(root: Path, files: list[Path]) -> str:
     snapshots = [n for n in names if n.startswith("snapshots/")]
     others = [n for n in names if not n.startswith("snapshots/")]
     parts = [n for n in others if not n.startswith("checkpoints/")]
-    if snapshots:
-        parts.append(snapshots[0] if len(snapshots) == 1 else
-                     f"{snapshots[0]} .. {Path(snapshots[-1]).name} ({len(snapshots)} files)")
+    for suffix in dict.fromkeys(Path(n).suffix for n in snapshots):  # .vtp (or .pvtp), then .hdf5
+        group = [n for n in snapshots if Path(n).suffix == suffix]
+        parts.append(group[0] if len(group) == 1 else f"{group[0]} .. {Path(group[-1]).name} ({len(group)} files)")
     parts += [n for n in others if n.startswith("checkpoints/")]
     return ", ".join(parts)

@@ -22,13 +22,16 @@ Simulation.advance_to.
 
 from __future__ import annotations
 
+import importlib.util
 import math
 import time as wallclock
 from dataclasses import dataclass, field
 from decimal import Decimal
 from typing import Callable
 
-from .schema import Table, at_least, option, positive
+from pydantic import model_validator
+
+from .schema import Check, Table, at_least, invalid, option, positive
 
 TIME_TOLERANCE = 1e-12
 """Relative: a time this close below a multiple of an interval counts as on it."""
@@ -189,6 +192,33 @@ def next_stop(callbacks, time: float, t_end: float) -> float:
     return min(stops) if stops else t_end
 
 
+SNAPSHOT_FORMATS = ("vtk", "hdf5")
+"""vtk: .vtp per snapshot and sim.pvd (ParaView; warp_sph.io.vtk); hdf5: the SWIFT layout that yt opens
+(warp_sph.io.hdf5)."""
+
+
+@dataclass(frozen=True)
+class _FormatsCheck(Check):
+    """output.formats: known names, each once, "vtk" among them (sim.pvd indexes the run: read_run,
+    `warp-sph plot` and --resume read the .vtp snapshots)."""
+
+    def __call__(self, value) -> str | None:
+        allowed = ", ".join(repr(f) for f in SNAPSHOT_FORMATS)
+        unknown = [f for f in value if f not in SNAPSHOT_FORMATS]
+        if unknown:
+            return f"{unknown[0]!r} is not a snapshot format: each must be one of {allowed}"
+        if len(set(value)) != len(value):
+            return "each format at most once"
+        if "vtk" not in value:
+            return ("must include 'vtk': sim.pvd and the .vtp snapshots are what read_run, `warp-sph plot` and "
+                    "--resume read (add 'hdf5' next to it)")
+        return None
+
+
+def _h5py_installed() -> bool:
+    return importlib.util.find_spec("h5py") is not None  # without importing it: loading a config stays light
+
+
 class OutputConfig(Table):
     """[output]: snapshots and restart checkpoints."""
 
@@ -206,6 +236,18 @@ class OutputConfig(Table):
     max_snapshots: int = option(10000, "a run that plans more snapshots than this (t_end / interval) is refused "
                                 "before it starts: each is a file and a stop the time step must land on",
                                 check=at_least(1))
+    formats: tuple[str, ...] = option(
+        ("vtk",), "snapshot file formats: \"vtk\" (.vtp files and sim.pvd, for ParaView; always) and \"hdf5\" "
+        "(snapshots/snapshot_NNNNN.hdf5 in the SWIFT layout that yt opens; needs h5py: pip install "
+        "'warp-sph[hdf5]'; see docs/user-guide.md)",
+        check=_FormatsCheck("a list of distinct 'vtk', 'hdf5' that includes 'vtk'", lambda value: True))
+
+    @model_validator(mode="after")
+    def _hdf5_writer_installed(self):
+        if "hdf5" in self.formats and not _h5py_installed():
+            raise invalid("formats", list(self.formats), "'hdf5' needs h5py, which is not installed: "
+                          "pip install 'warp-sph[hdf5]' (or pip install h5py)")
+        return self
 
     def snapshot_interval(self, t_end: float) -> float:
         return self.interval if self.interval is not None else t_end / 10.0

@@ -6,6 +6,8 @@ Layout::
     <run>/snapshots/snapshot_00000.vtp  one file per output time (a run on several processes:
                                         snapshot_00000.pvtp over snapshot_00000/piece_RRRRR.vtp,
                                         one piece per process, see warp_sph.parallel.output)
+    <run>/snapshots/snapshot_00000.hdf5 the same snapshot for yt, with output.formats = ["vtk", "hdf5"]
+                                        (warp_sph.io.hdf5)
     <run>/config.toml                   the configuration the run used
     <run>/metadata.json                 versions, device, precision, git revision
     <run>/totals.csv                    one row of conserved totals per output
@@ -52,7 +54,7 @@ PLOT_DIR = "plots"
 PLOT_FILES = ("*.png", "*.gif")
 
 # Top-level glob patterns removed by overwrite=True. The snapshots/ folder is
-# cleaned of *.vtp, *.pvtp, the pieces snapshot_*/piece_*.vtp (and temporaries),
+# cleaned of *.vtp, *.pvtp, *.hdf5, the pieces snapshot_*/piece_*.vtp (and temporaries),
 # plots/ of PLOT_FILES; each is removed only if that empties it.
 OWNED_FILES = ("*.vtp", "*.pvd", CONFIG_NAME, METADATA_NAME, TOTALS_NAME, f".*{TMP_MARKER}*")
 
@@ -152,7 +154,8 @@ class RunDirectory:
                 if p.is_symlink() or p.is_file():
                     p.unlink()
         remove_pieces(self._path / SNAPSHOT_DIR)
-        for folder, patterns in ((SNAPSHOT_DIR, ("*.vtp", "*.pvtp", f".*{TMP_MARKER}*")), (PLOT_DIR, PLOT_FILES)):
+        for folder, patterns in ((SNAPSHOT_DIR, ("*.vtp", "*.pvtp", "*.hdf5", f".*{TMP_MARKER}*")),
+                                 (PLOT_DIR, PLOT_FILES)):
             sub = self._path / folder
             if sub.is_dir() and not sub.is_symlink():
                 for pattern in patterns:

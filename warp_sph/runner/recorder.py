@@ -28,6 +28,7 @@ from ..config import Config
 from ..progress import RunProgress
 from ..schedules import Callback, IterationInterval
 from ..simulation import NonFiniteStateError, Simulation
+from .hdf5_output import write_hdf5_snapshot
 
 STATUSES = ("running", "finished", "interrupted", "failed")
 MOMENTUM_REFERENCE = "sum m(|v| + c)"
@@ -245,6 +246,8 @@ class RunRecorder:
         if self.run_dir is not None:
             positions, fields = s.snapshot()  # this process's particles (all of them in one process)
             self.run_dir.write_snapshot(self.snapshots, s.time, positions, fields)
+            if "hdf5" in self.output.formats:
+                write_hdf5_snapshot(self.run_dir.path, self.snapshots, s, self.config, positions, fields)
             totals = s.totals()
             self.run_dir.append_totals({"time": s.time, "step": s.step_count, **totals})
             label = f"snapshot {self.snapshots:4d}"
@@ -372,6 +375,9 @@ class RunRecorder:
         run_dir = self.run_dir
         files = [run_dir.path / name for name in (CONFIG_NAME, METADATA_NAME, TOTALS_NAME)]
         files.append(run_dir.pvd_path)
-        files += [run_dir.pvd_path.parent / rel for _, rel in run_dir.pvd.entries()]
+        snapshots = [run_dir.pvd_path.parent / rel for _, rel in run_dir.pvd.entries()]
+        files += snapshots
+        if "hdf5" in self.output.formats:
+            files += [p for p in (snapshot.with_suffix(".hdf5") for snapshot in snapshots) if p.is_file()]
         checkpoint_files = [p for _, p in ckpt.list_checkpoints(run_dir.path)]
         return files + checkpoint_files, checkpoint_files
