@@ -21,8 +21,9 @@ def write_hdf5_snapshot(run_path: Path, index: int, sim, config, positions: np.n
     kernel = config.smoothing.kernel
     domain = sim.domain
     comm = sim.comm if sim.parallel is not None else None
+    parameters = config.to_dict() if isinstance(config, Config) else to_dict(config)
     return hdf5.write_gathered_snapshot(
         comm, hdf5.snapshot_path(run_path, index), positions, fields, sim.time,
         lower=domain.lower, upper=domain.upper, periodic=domain.periodic, gamma=float(sim.gamma), kernel=kernel,
-        kernel_support=float(get_smoothing_kernel(kernel).support), parameters=config.to_dict() if isinstance(config, Config) else to_dict(config),
+        kernel_support=float(get_smoothing_kernel(kernel).support), parameters=parameters,
         code={"warp_sph version": __version__, "Warp version": wp.__version__})
