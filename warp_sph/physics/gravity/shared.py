@@ -19,7 +19,6 @@ Time step: dt <= C sqrt(eps / |a_i|), reduced on the device into the integrator'
 import functools
 from dataclasses import dataclass
 
-import numpy as np
 import warp as wp
 from pydantic import model_validator
 
@@ -238,7 +237,3 @@ def gravity_time_step_kernel(precision: str, dimension: int):
 
     return reduce_gravity_time_step
 
-
-def plummer_softened_potential(r: np.ndarray, mass: float, softening: float, G: float = 1.0) -> np.ndarray:
-    """Host reference: -G M / sqrt(r^2 + eps^2)."""
-    return -G * mass / np.sqrt(np.asarray(r) ** 2 + softening**2)

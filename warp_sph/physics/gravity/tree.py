@@ -60,7 +60,6 @@ BITS_PER_AXIS = {2: 31, 3: 21}
 DIRECT_MOMENT_COUNT = 32
 """Nodes with at most this many particles sum their moments directly (work <= N log2 of it)."""
 
-TREE_DIMENSIONS = tuple(BITS_PER_AXIS)
 
 _END = 2147483647  # rope of the last particle: the traversal is over
 _BOUNDS_THREADS = 4096  # partial reductions of the bounding box (then 4096 atomics per axis, not N)
