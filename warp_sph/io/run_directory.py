@@ -10,6 +10,7 @@ Layout::
     <run>/metadata.json                 versions, device, precision, git revision
     <run>/totals.csv                    one row of conserved totals per output
     <run>/plots/                        pictures of `warp-sph plot` (PNG, GIF)
+    <run>/.warp_sph.lock                the lock of the process writing the run (RunLock)
 
 Every file is written so that a crash leaves it usable: snapshots, the
 ``.pvd``, the config and the metadata are replaced atomically (temporary file
@@ -20,16 +21,25 @@ A non-empty directory is only reused with ``overwrite=True``, and even then
 only files warp_sph writes are removed (see :data:`OWNED_FILES`, and the
 PNG/GIF pictures in ``plots/``, which would otherwise show the old run);
 anything else the user keeps in the directory survives.
+
+One process writes a run directory at a time: :class:`RunLock` holds an exclusive ``flock`` on
+``.warp_sph.lock`` (which names its pid and host) for the life of the run. The kernel drops the lock
+when its process dies, so the lock of a killed run is taken over; a second live writer is refused
+(:class:`RunDirectoryBusyError`) before it removes or writes anything.
 """
 
 from __future__ import annotations
 
 import csv
 import datetime as _dt
+import errno
+import fcntl
 import io
 import json
 import os
+import socket
 import subprocess
+import sys
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -41,7 +51,7 @@ from warp_sph.io import vtk
 from warp_sph.io.pvd import PvdCollection
 from warp_sph.io.vtk import TMP_MARKER, atomic_output
 
-__all__ = ["OWNED_FILES", "PLOT_DIR", "RunDirectory"]
+__all__ = ["LOCK_NAME", "OWNED_FILES", "PLOT_DIR", "RunDirectory", "RunDirectoryBusyError", "RunLock"]
 
 PVD_NAME = "sim.pvd"
 SNAPSHOT_DIR = "snapshots"
@@ -50,11 +60,104 @@ METADATA_NAME = "metadata.json"
 TOTALS_NAME = "totals.csv"
 PLOT_DIR = "plots"
 PLOT_FILES = ("*.png", "*.gif")
+LOCK_NAME = ".warp_sph.lock"
+LOG_NAME = "run.log"
 
 # Top-level glob patterns removed by overwrite=True. The snapshots/ folder is
 # cleaned of *.vtp, *.pvtp, the pieces snapshot_*/piece_*.vtp (and temporaries),
 # plots/ of PLOT_FILES; each is removed only if that empties it.
-OWNED_FILES = ("*.vtp", "*.pvd", CONFIG_NAME, METADATA_NAME, TOTALS_NAME, f".*{TMP_MARKER}*")
+OWNED_FILES = ("*.vtp", "*.pvd", CONFIG_NAME, METADATA_NAME, TOTALS_NAME, LOG_NAME, f".*{TMP_MARKER}*")
+
+
+class RunDirectoryBusyError(FileExistsError):
+    """Another live process holds the run directory's lock (its pid and host are in the message)."""
+
+
+class RunLock:
+    """An exclusive lock on a run directory for one writing process: ``acquire()`` ... ``release()``
+    (or ``with RunLock(path):``). acquire creates the directory if needed (release removes it again if
+    the lock file was all it held) and raises RunDirectoryBusyError when another process holds it.
+    """
+
+    def __init__(self, path: str | os.PathLike):
+        self.path = Path(path).absolute()
+        self.lock_path = self.path / LOCK_NAME
+        self._fd: int | None = None
+        self._made_directory = False
+
+    @property
+    def held(self) -> bool:
+        return self._fd is not None
+
+    def acquire(self) -> RunLock:
+        if self._fd is not None:
+            return self
+        if not self.path.is_dir():
+            self.path.mkdir(parents=True, exist_ok=True)
+            self._made_directory = True
+        while True:
+            fd = os.open(self.lock_path, os.O_RDWR | os.O_CREAT, 0o644)
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError as err:
+                os.close(fd)
+                if err.errno not in (errno.EAGAIN, errno.EACCES, errno.EWOULDBLOCK):
+                    raise
+                raise RunDirectoryBusyError(self._busy_message()) from None
+            # The file may have been removed (a holder's release) between open and flock: then this
+            # lock is on a file nobody else sees; try again on the one at the path.
+            try:
+                same = os.path.samestat(os.fstat(fd), os.stat(self.lock_path))
+            except FileNotFoundError:
+                same = False
+            if same:
+                break
+            os.close(fd)
+        holder = {"pid": os.getpid(), "host": socket.gethostname(),
+                  "started": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+                  "command": " ".join(sys.argv)}
+        os.ftruncate(fd, 0)
+        os.write(fd, (json.dumps(holder) + "\n").encode("utf-8"))
+        self._fd = fd
+        return self
+
+    def holder(self) -> dict:
+        """What the lock file says about the process that holds (or last held) it; {} if unreadable."""
+        try:
+            return json.loads(self.lock_path.read_text(encoding="utf-8") or "{}")
+        except (OSError, ValueError):
+            return {}
+
+    def _busy_message(self) -> str:
+        h = self.holder()
+        who = f"pid {h.get('pid', '?')} on host {h.get('host', '?')}"
+        if h.get("started"):
+            who += f", since {h['started']}"
+        if h.get("command"):
+            who += f": {h['command']}"
+        return (f"run directory {str(self.path)!r} is in use by another warp-sph process ({who}); wait for it "
+                f"to end or stop it, or choose another --out")
+
+    def release(self) -> None:
+        if self._fd is None:
+            return
+        fd, self._fd = self._fd, None
+        try:
+            # Unlink while still holding the lock, so that no newcomer locks a file about to vanish.
+            self.lock_path.unlink(missing_ok=True)
+        finally:
+            os.close(fd)
+        if self._made_directory:
+            try:
+                self.path.rmdir()  # only if the lock file was all a failed set-up left there
+            except OSError:
+                pass
+
+    def __enter__(self) -> RunLock:
+        return self.acquire()
+
+    def __exit__(self, *exc) -> None:
+        self.release()
 
 
 def _git_revision() -> str | None:
@@ -132,7 +235,7 @@ class RunDirectory:
         self._path = Path(path).absolute()
         if self._path.exists() and not self._path.is_dir():
             raise FileExistsError(f"output path {str(self._path)!r} exists and is not a directory; choose another --out")
-        if self._path.is_dir() and any(self._path.iterdir()):
+        if self._path.is_dir() and any(p.name != LOCK_NAME for p in self._path.iterdir()):
             if not overwrite:
                 raise FileExistsError(
                     f"output directory {str(self._path)!r} already exists and is not empty; "

@@ -31,6 +31,7 @@ before anything is written), recorder.py (what a run writes while it steps and w
 
 from __future__ import annotations
 
+import contextlib
 import json
 import sys
 from pathlib import Path
@@ -50,6 +51,7 @@ from .preflight import (
     check_writable,
     config_header,
     default_output_directory,
+    lock_run_directory,
     on_rank_zero,
     open_resume,
 )
@@ -95,9 +97,22 @@ def run_config(
 
 
 def _run_config(config, output_directory, write_output, overwrite, max_steps, log, resume, progress, guard, comm):
+    # The run directory's lock (rank 0 holds it) is taken before anything in it is read or removed,
+    # and held until the run has ended, however it ends.
+    with contextlib.ExitStack() as held:
+        return _run_locked(config, output_directory, write_output, overwrite, max_steps, log, resume, progress,
+                           guard, comm, held)
+
+
+def _run_locked(config, output_directory, write_output, overwrite, max_steps, log, resume, progress, guard, comm,
+                held):
     if comm.rank != 0:
         log = None
     checkpoint = None
+    locked = False
+    if resume is not None and write_output and Path(resume).is_dir():
+        held.callback(lock_run_directory(comm, Path(resume)).release)
+        locked = True
     if resume is not None:
         checkpoint = open_resume(config, resume, output_directory, write_output, overwrite, comm)
         output_directory = resume
@@ -112,6 +127,8 @@ def _run_config(config, output_directory, write_output, overwrite, max_steps, lo
     path = Path(output_directory or default_output_directory(config)) if write_output else None
     if path is not None:
         on_rank_zero(comm, lambda: check_writable(path))
+        if not locked:
+            held.callback(lock_run_directory(comm, path).release)
 
     with CompileNotice(log if progress != "off" else None):
         # On several processes each one takes its own device (cuda:<node-local rank>, devices.resolve_device).
@@ -162,7 +179,7 @@ def write_run(sim: Simulation, directory: str | Path, t_end: float | None = None
     write restart checkpoints (resumable with `warp-sph run` only when the config is a whole config file
     with a scene).
     """
-    from ..io.run_directory import RunDirectory
+    from ..io.run_directory import RunLock
 
     config = sim.config
     t_end = t_end if t_end is not None else config.time.t_end
@@ -170,6 +187,17 @@ def write_run(sim: Simulation, directory: str | Path, t_end: float | None = None
         raise ValueError("write_run: give t_end (the simulation's config has no time.t_end)")
     if not t_end > sim.time:
         raise ValueError(f"write_run: t_end = {t_end} must be after the current time {sim.time}")
+    lock = RunLock(directory).acquire()
+    try:
+        return _write_run_locked(sim, config, directory, t_end, interval, overwrite, max_steps, log, progress,
+                                 checkpoints)
+    finally:
+        lock.release()
+
+
+def _write_run_locked(sim, config, directory, t_end, interval, overwrite, max_steps, log, progress, checkpoints):
+    from ..io.run_directory import RunDirectory
+
     run_dir = RunDirectory(directory, overwrite=overwrite)
     data = config.to_dict() if isinstance(config, Config) else to_dict(config)
     data.setdefault("time", {})["t_end"] = float(t_end)

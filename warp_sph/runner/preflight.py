@@ -81,6 +81,16 @@ def on_rank_zero(comm, check) -> None:
         raise error
 
 
+def lock_run_directory(comm, path: Path):
+    """The run directory's RunLock, held by rank 0 (a no-op to release elsewhere); RunDirectoryBusyError
+    (exit code 2) on every rank when another live process holds it."""
+    from ..io.run_directory import RunLock
+
+    lock = RunLock(path)
+    on_rank_zero(comm, lock.acquire)
+    return lock
+
+
 def build_simulation(config, device, keep_last_good: bool, comm=None):
     """The scene and its Simulation, with the input checks; ConfigError/SetupError for what cannot run."""
     try:
