@@ -234,6 +234,12 @@ def _run(config, args) -> int:
     except NonFiniteStateError as err:
         if comm.rank == 0:
             print(f"warp-sph: run stopped: {err}", file=sys.stderr)
+            if config.time.dt is not None:
+                from .progress import smaller_step_advice
+
+                print(f"warp-sph: hint: the fixed time step may be too large for this flow: try "
+                      f"{smaller_step_advice(config.time.dt, config.time.cfl)}, or leave time.dt unset for the "
+                      f"CFL step", file=sys.stderr)
         return EXIT_NON_FINITE
     from .progress import format_summary
 

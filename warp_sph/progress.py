@@ -114,6 +114,13 @@ def _ranks_text(ranks: int) -> str:
     return f" x {ranks} ranks" if ranks > 1 else ""
 
 
+def smaller_step_advice(fixed_dt: float | None, cfl: float) -> str:
+    """What to lower when the time step is too coarse: time.cfl sets the step only without a fixed time.dt."""
+    if fixed_dt is not None:
+        return f"a smaller time.dt (time.dt = {fixed_dt:g} is fixed: time.cfl does not set it)"
+    return f"a smaller time.cfl (time.cfl = {cfl:g})"
+
+
 def format_summary(summary) -> list[str]:
     """The CLI's end-of-run lines for a runner.RunSummary."""
     state = "finished" if summary.completed else "stopped at --max-steps"
@@ -140,10 +147,10 @@ def format_summary(summary) -> list[str]:
             lines.append(f"  accounted for: {summary.budget_description}: momentum ({', '.join(axes)}) "
                          f"[{pushed}], total energy {_fmt(b['total_energy'])} (absolute; the errors above are "
                          f"what is left of the change)")
+        advice = smaller_step_advice(getattr(summary, "fixed_dt", None), getattr(summary, "cfl", 0.0))
         for key, value, tolerance in summary.violations:
             lines.append(f"  warning: {key.replace('_', ' ')} is not conserved: {value:+.3g}, beyond the tolerance "
-                         f"{tolerance:g}" + (" (a smaller time.cfl conserves it better)" if key == "total_energy"
-                                             else ""))
+                         f"{tolerance:g}" + (f" ({advice} conserves it better)" if key == "total_energy" else ""))
     if summary.output_directory is not None:
         lines.append(f"output: {summary.output_directory}/sim.pvd ({summary.snapshots} snapshots)")
         lines.append("files: " + _files_text(summary.output_directory, summary.files))

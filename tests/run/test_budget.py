@@ -112,3 +112,11 @@ def test_momentum_scale_is_meaningful_for_gas_at_rest(tmp_path):
     expected = float(np.sum(sim.get("mass") * sim.get("sound_speed")))
     assert summary.scales["momentum"] >= expected * (1 - 1e-12)
     assert summary.scales["energy"] == pytest.approx(summary.initial_totals["thermal_energy"], rel=1e-3)
+
+
+def test_energy_advice_under_a_fixed_time_step():
+    """With time.dt fixed, a coarse step is lowered through time.dt (time.cfl has no effect then)."""
+    from warp_sph.progress import smaller_step_advice
+
+    assert smaller_step_advice(None, 0.25) == "a smaller time.cfl (time.cfl = 0.25)"
+    assert smaller_step_advice(1e-3, 0.25) == "a smaller time.dt (time.dt = 0.001 is fixed: time.cfl does not set it)"

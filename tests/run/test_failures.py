@@ -65,6 +65,9 @@ def test_non_finite_run_records_failed_status(tmp_path):
     meta = json.loads((run / "metadata.json").read_text())
     assert meta["status"] == "failed" and "non-finite" in meta["error"]
     assert meta["last_good_time"] == snapshots(run)[-1][0]
+    # Under a fixed time.dt the advice is to lower time.dt: time.cfl does not set the step.
+    assert "try a smaller time.dt (time.dt = 1 is fixed: time.cfl does not set it)" in err
+    assert "smaller time.cfl" not in err
 
 
 def test_resume_may_change_the_time_step_and_output_cadence(tmp_path):

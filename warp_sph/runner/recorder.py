@@ -25,7 +25,7 @@ import warp as wp
 from .. import budget as budgets
 from .. import checkpoint as ckpt
 from ..config import Config
-from ..progress import RunProgress
+from ..progress import RunProgress, smaller_step_advice
 from ..schedules import Callback, IterationInterval
 from ..simulation import NonFiniteStateError, Simulation
 
@@ -75,6 +75,9 @@ class RunSummary:
     checkpoints: list = field(default_factory=list)
     ranks: int = 1
     """MPI processes of the run (rank 0's device is `device`)."""
+    fixed_dt: float | None = None
+    """time.dt of the run (None: the CFL step), for the advice on a coarse step."""
+    cfl: float = 0.0
 
     @property
     def particle_steps_per_second(self) -> float:
@@ -270,8 +273,9 @@ class RunRecorder:
             if key in self.warned:
                 continue
             self.warned.add(key)
-            hint = (f"the time step may be too coarse for this flow (time.cfl = {self.config.time.cfl}): try a "
-                    "smaller time.cfl" if key == "total_energy" else "this should not happen: please report it")
+            hint = ("the time step may be too coarse for this flow: try "
+                    + smaller_step_advice(self.config.time.dt, self.config.time.cfl)
+                    if key == "total_energy" else "this should not happen: please report it")
             print(f"warp-sph: warning: {key.replace('_', ' ')} changed by {value:+.3g} of its scale between "
                   f"t = {self.interval_start_time:.6g} and {s.time:.6g} (beyond the tolerance {tolerance:.3g} of "
                   f"{_scale_name(key)}; boundary work and external fields accounted for): {hint}",
@@ -361,6 +365,8 @@ class RunRecorder:
             files=files,
             checkpoints=checkpoint_files,
             ranks=1 if s.parallel is None else s.comm.size,
+            fixed_dt=self.config.time.dt,
+            cfl=float(self.config.time.cfl),
         )
 
     def _files(self) -> tuple[list[Path], list[Path]]:
