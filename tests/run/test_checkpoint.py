@@ -182,9 +182,6 @@ def test_resume_checks_the_config(sod_reference, tmp_path):
     assert "eos.gamma" in stderr and "config.toml" in stderr
     rc, _, stderr = run_cli("run", SOD, "--resume", str(run), *SOD_ARGS, "--set", "time.t_end=0.001")
     assert rc == EXIT_BAD_CONFIG and "time.t_end" in stderr
-    # riemann_1d sizes its domain by t_end: a longer run is a different set-up, refused by name.
-    rc, _, stderr = run_cli("run", SOD, "--resume", str(run), *SOD_ARGS, "--set", "time.t_end=0.04")
-    assert rc == EXIT_BAD_CONFIG and "different simulation" in stderr and "particle_count" in stderr
     rc, _, stderr = run_cli("run", SOD, "--resume", str(run), "--overwrite", *SOD_ARGS)
     assert rc == EXIT_BAD_CONFIG and "--overwrite" in stderr
     rc, _, stderr = run_cli("run", SOD, "--resume", str(tmp_path / "nothing"), *SOD_ARGS)
@@ -244,6 +241,27 @@ def test_resume_extends_a_finished_run(kh_reference, tmp_path):
     rc, stdout, stderr = run_cli("run", str(extended / "config.toml"), "--resume", str(extended), "--quiet")
     assert rc == 0, stderr
     assert (extended / "sim.pvd").read_bytes() == pvd
+
+
+def test_resume_extends_a_shock_tube(sod_reference, tmp_path):
+    """riemann_1d lays its tube out by time.t_end (the distance a signal travels by then): a finished Sod
+    run resumed to a later t_end continues the checkpoint's particles in the tube it was set up with
+    (today: refused, "checkpoint particle_count = 401 does not match this simulation's 428"), and so
+    does a second extension of the extended run."""
+    run = tmp_path / "run"
+    shutil.copytree(sod_reference, run)
+    particles = json.loads((run / "metadata.json").read_text())["particle_count"]
+    for t_end in ("0.03", "0.04"):
+        rc, stdout, stderr = run_cli("run", str(run / "config.toml"), "--resume", str(run), "--quiet",
+                                     "--set", f"time.t_end={t_end}")
+        assert rc == 0, stderr
+        assert f"finished: t = {t_end} " in stdout and f"{particles} particles" in stdout
+        assert "set up as the run was, for time.t_end = 0.02" in stderr
+        meta = json.loads((run / "metadata.json").read_text())
+        assert meta["status"] == "finished" and meta["particle_count"] == particles
+        assert meta["time"] == float(t_end) and meta["t_end"] == float(t_end)
+    assert pvd_entries(run)[-1][0] == 0.04
+    assert_readable(run)
 
 
 # --- checkpoint round trip -------------------------------------------------------------------------

@@ -54,6 +54,7 @@ from .preflight import (
     lock_run_directory,
     on_rank_zero,
     open_resume,
+    setup_config,
 )
 from .recorder import (
     ENERGY_REFERENCE,
@@ -117,13 +118,17 @@ def _run_locked(config, output_directory, write_output, overwrite, max_steps, lo
         checkpoint = open_resume(config, resume, output_directory, write_output, overwrite, comm)
         output_directory = resume
         overwrite = checkpoint is None  # no checkpoint: start again in that directory
+    # A resumed scene is set up as the run was at t = 0: a scene's layout may depend on time.t_end
+    # (riemann_1d extends its tube by the distance a signal travels by t_end), and a longer t_end
+    # continues the particles of the checkpoint.
+    setup = config if checkpoint is None else setup_config(config, checkpoint, announce=comm.rank == 0)
 
     # Everything that can fail on the input happens before the run directory is touched, and the
     # sizes before anything is allocated.
     device = resolve(config)
-    particles, _ = resources.particle_count(config)
+    particles, _ = resources.particle_count(setup)
     resources.check_output_plan(config, particles)
-    resources.check_memory(config, device, write_output=write_output, particles=particles)
+    resources.check_memory(setup, device, write_output=write_output, particles=particles)
     path = Path(output_directory or default_output_directory(config)) if write_output else None
     if path is not None:
         on_rank_zero(comm, lambda: check_writable(path))
@@ -132,14 +137,14 @@ def _run_locked(config, output_directory, write_output, overwrite, max_steps, lo
 
     with CompileNotice(log if progress != "off" else None):
         # On several processes each one takes its own device (cuda:<node-local rank>, devices.resolve_device).
-        sim, scene = build_simulation(config, device if comm.size == 1 else None, keep_last_good=write_output, comm=comm)
+        sim, scene = build_simulation(setup, device if comm.size == 1 else None, keep_last_good=write_output, comm=comm)
         if checkpoint is not None:
             try:
                 sim.load_state_dict(checkpoint.state)
             except ValueError as err:
                 raise ConfigError("--resume", str(resume), "", message=(
-                    f"--resume: the config sets up a different simulation from {checkpoint.path.name}: {err} "
-                    f"(a scene's set-up may depend on time.t_end, e.g. riemann_1d's extended domain)")) from err
+                    f"--resume: the config sets up a different simulation from {checkpoint.path.name}: {err}"
+                )) from err
         run_dir = None
         metadata = {}
         if path is not None:
@@ -166,7 +171,8 @@ def _run_locked(config, output_directory, write_output, overwrite, max_steps, lo
             run_dir.write_config(config.to_dict(), header=config_header(config))
             metadata = {k: v for k, v in metadata.items() if v is not None}
         return _execute(sim, config, config.time.t_end, run_dir=run_dir, metadata=metadata, checkpoint=checkpoint,
-                        max_steps=max_steps, log=log, progress=progress, guard=guard, checkpoints=True)
+                        max_steps=max_steps, log=log, progress=progress, guard=guard, checkpoints=True,
+                        setup_t_end=setup.time.t_end)
 
 
 def write_run(sim: Simulation, directory: str | Path, t_end: float | None = None, *, interval: float | None = None,
@@ -211,12 +217,12 @@ def _write_run_locked(sim, config, directory, t_end, interval, overwrite, max_st
 
 
 def _execute(sim: Simulation, config, t_end: float, *, run_dir, metadata: dict, checkpoint, max_steps, log,
-             progress, guard, checkpoints: bool, output=None) -> RunSummary:
+             progress, guard, checkpoints: bool, output=None, setup_t_end: float | None = None) -> RunSummary:
     """The run loop shared by run_config and write_run: the schedules call the recorder between
     batches; how the run ends (finished, failed, interrupted) is the recorder's to write."""
     recorder = RunRecorder(sim, config, t_end, run_dir=run_dir, metadata=metadata, checkpoint=checkpoint,
                            output=output if output is not None else config.output, checkpoints=checkpoints,
-                           log=log, progress=progress)
+                           log=log, progress=progress, setup_t_end=setup_t_end)
     callbacks = recorder.callbacks(_interrupt_check(guard, sim))
     guard.running()
     try:

@@ -140,3 +140,29 @@ def open_resume(config: Config, resume, output_directory, write_output: bool, ov
         return None
     ckpt.check_resumable(checkpoint, config)
     return checkpoint
+
+
+def setup_t_end(checkpoint) -> float | None:
+    """The time.t_end the checkpoint's run was set up for (its scene built with): the run record's
+    "setup_t_end", else (a checkpoint written before it was recorded) that of its config."""
+    import tomllib
+
+    run = checkpoint.run
+    if run.get("setup_t_end") is not None:
+        return float(run["setup_t_end"])
+    try:
+        return float(tomllib.loads(run["config"])["time"]["t_end"])
+    except (KeyError, TypeError, ValueError):
+        return None
+
+
+def setup_config(config: Config, checkpoint, announce: bool = True) -> Config:
+    """`config` with the time.t_end its run was set up for, to build the scene a checkpoint continues
+    (the run itself goes on to config's t_end)."""
+    t_end = setup_t_end(checkpoint)
+    if t_end is None or t_end == config.time.t_end:
+        return config
+    if announce:
+        print(f"warp-sph: note: continuing to time.t_end = {config.time.t_end:g}; the scene is set up as the run "
+              f"was, for time.t_end = {t_end:g} (its particle layout depends on it)", file=sys.stderr)
+    return config.model_copy(update={"time": config.time.model_copy(update={"t_end": t_end})})

@@ -122,9 +122,11 @@ class RunRecorder:
     """
 
     def __init__(self, sim: Simulation, config, t_end: float, *, run_dir, metadata: dict, checkpoint, output,
-                 checkpoints: bool, log, progress: str):
+                 checkpoints: bool, log, progress: str, setup_t_end: float | None = None):
         self.sim, self.config, self.t_end, self.run_dir, self.output = sim, config, t_end, run_dir, output
         self.checkpoint = checkpoint
+        self.setup_t_end = float(setup_t_end if setup_t_end is not None else t_end)
+        """The time.t_end the scene was built for (a resume rebuilds it so: runner.preflight.setup_config)."""
         gravity = config.physics.gravity
         self.self_gravity = gravity is not None and gravity.self_gravity
         self.budget = budgets.ConservationBudget(sim)
@@ -234,6 +236,7 @@ class RunRecorder:
             "scales": self.scales,
             "budget": self.budget.state_dict(),
             "wall_seconds": self.wall_seconds(),
+            "setup_t_end": self.setup_t_end,
         }
 
     def save_checkpoint(self, s: Simulation) -> None:
