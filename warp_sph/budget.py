@@ -21,7 +21,8 @@ integrated over time with the trapezoidal rule; the budget is stored in checkpoi
 continues it. The residual, change minus budget, is normalised by the momentum scale
 sum_i m_i (|v_i| + c_i) (the momentum of the flow if every particle moved at its signal speed: non-zero
 for gas at rest) and the energy scale E_kin + E_th (+ |E_pot| with self-gravity; the external potential
-has an arbitrary zero), the larger of their values at t = 0 and now.
+has an arbitrary zero), both at t = 0 (a collapse deepens |E_pot|: a scale taken at the end would
+dilute the error the collapse made).
 
 Tolerances (RESIDUAL_TOLERANCE): mass never changes (particle masses are constant): any relative
 change above round-off is a bug. Momentum is conserved to round-off by the antisymmetric pairs: 1e-6

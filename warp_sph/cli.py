@@ -135,28 +135,13 @@ def main(argv: list[str] | None = None) -> int:
                "too low for this machine): lower scene.resolution")
         return EXIT_BAD_CONFIG
     except Interrupted as err:
-        print(_interrupt_line(err), file=sys.stderr)
+        from .progress import interrupt_line
+
+        print(interrupt_line(err), file=sys.stderr)
         return err.exit_code
     except KeyboardInterrupt:
         print("warp-sph: interrupted (SIGINT) before the run started: nothing was written", file=sys.stderr)
         return EXIT_SIGINT
-
-
-def _interrupt_line(err) -> str:
-    """The one line an interrupted run prints."""
-    where = getattr(err, "time", None)
-    at = "" if where is None else f" at t = {where:.6g}, step {err.step}"
-    command = getattr(err, "resume_command", None)
-    if getattr(err, "run_directory", None) is None and where is None:
-        return f"warp-sph: interrupted by {err.signal_name} during set-up: nothing to resume, run it again"
-    if command is None:
-        if getattr(err, "run_directory", None) is None:
-            return f"warp-sph: interrupted by {err.signal_name}{at}: --no-output wrote no checkpoint, nothing to resume"
-        return f"warp-sph: interrupted by {err.signal_name}{at} before the first checkpoint: run it again"
-    if err.abandoned:
-        return (f"warp-sph: interrupted by {err.signal_name}{at}, the step abandoned; resume from the last "
-                f"checkpoint with: {command}")
-    return f"warp-sph: interrupted by {err.signal_name}{at}: checkpoint written; resume with: {command}"
 
 
 def _error(message: str) -> None:
@@ -233,13 +218,10 @@ def _run(config, args) -> int:
         )
     except NonFiniteStateError as err:
         if comm.rank == 0:
-            print(f"warp-sph: run stopped: {err}", file=sys.stderr)
-            if config.time.dt is not None:
-                from .progress import smaller_step_advice
+            from .progress import stop_lines
 
-                print(f"warp-sph: hint: the fixed time step may be too large for this flow: try "
-                      f"{smaller_step_advice(config.time.dt, config.time.cfl)}, or leave time.dt unset for the "
-                      f"CFL step", file=sys.stderr)
+            for line in stop_lines(err, config):
+                print(line, file=sys.stderr)
         return EXIT_NON_FINITE
     from .progress import format_summary
 

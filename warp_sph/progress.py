@@ -74,13 +74,18 @@ class RunProgress:
             return None
         return max(0.0, (self.t_end - time) * wall / done)
 
-    def snapshot(self, sim, label: str) -> None:
+    def line(self, sim, label: str, dt: float | None = None) -> str:
+        """The line of a snapshot, as "lines" mode prints it (and run.log keeps it); dt: the step the run
+        is taking (Simulation.time_step(); default sim.dt, the last step, shortened to land on the output)."""
+        wall = self._clock() - self._start
+        eta = self.eta_seconds(sim.time)
+        dt = sim.dt if dt is None else dt
+        return (f"{label}  t = {sim.time:.6g}  step {sim.step_count}  dt = {dt:.3g}  "
+                f"wall {format_duration(wall)}  ETA {'?' if eta is None else format_duration(eta)}")
+
+    def snapshot(self, sim, label: str, dt: float | None = None) -> None:
         if self.mode == "lines":
-            wall = self._clock() - self._start
-            eta = self.eta_seconds(sim.time)
-            print(f"{label}  t = {sim.time:.6g}  step {sim.step_count}  dt = {sim.dt:.3g}  "
-                  f"wall {format_duration(wall)}  ETA {'?' if eta is None else format_duration(eta)}",
-                  file=self.stream, flush=True)
+            print(self.line(sim, label, dt), file=self.stream, flush=True)
         elif self.mode == "bar":
             self.batch(sim)
 
@@ -167,3 +172,30 @@ def _files_text(root: Path, files: list[Path]) -> str:
                      f"{snapshots[0]} .. {Path(snapshots[-1]).name} ({len(snapshots)} files)")
     parts += [n for n in others if n.startswith("checkpoints/")]
     return ", ".join(parts)
+
+
+def stop_lines(err, config) -> list[str]:
+    """What a run stopped by a non-finite state or a collapsed time step prints (on stderr)."""
+    lines = [f"warp-sph: run stopped: {err}"]
+    if config.time.dt is not None:
+        lines.append(f"warp-sph: hint: the fixed time step may be too large for this flow: try "
+                     f"{smaller_step_advice(config.time.dt, config.time.cfl)}, or leave time.dt unset for the "
+                     f"CFL step")
+    return lines
+
+
+def interrupt_line(err) -> str:
+    """The one line an interrupted run prints (interrupts.Interrupted, as the runner completed it)."""
+    where = getattr(err, "time", None)
+    at = "" if where is None else f" at t = {where:.6g}, step {err.step}"
+    command = getattr(err, "resume_command", None)
+    if getattr(err, "run_directory", None) is None and where is None:
+        return f"warp-sph: interrupted by {err.signal_name} during set-up: nothing to resume, run it again"
+    if command is None:
+        if getattr(err, "run_directory", None) is None:
+            return f"warp-sph: interrupted by {err.signal_name}{at}: --no-output wrote no checkpoint, nothing to resume"
+        return f"warp-sph: interrupted by {err.signal_name}{at} before the first checkpoint: run it again"
+    if err.abandoned:
+        return (f"warp-sph: interrupted by {err.signal_name}{at}, the step abandoned; resume from the last "
+                f"checkpoint with: {command}")
+    return f"warp-sph: interrupted by {err.signal_name}{at}: checkpoint written; resume with: {command}"

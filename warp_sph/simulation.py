@@ -184,8 +184,22 @@ class Simulation(Engine):
 
     @property
     def dt(self) -> float:
-        """The last (non-zero) time step taken."""
+        """The last (non-zero) time step taken (the one before an output time is shortened to land on it:
+        time_step() is the step the run is taking)."""
         return self._dt
+
+    def time_step(self) -> float:
+        """The time step the run is taking: time.dt when fixed, else the CFL step C min_i h_i / v_sig,i of
+        the current state, before it is shortened to land on an output time (one reduction; on several
+        processes a collective). inf when nothing constrains it."""
+        if self.config.time.dt is not None:
+            return float(self.config.time.dt)
+        if getattr(self, "_cfl_probe", None) is None:
+            self._cfl_probe = wp.zeros(1, dtype=wp.float64, device=self.device)
+        with wp.ScopedDevice(self.device):
+            self.refresh()
+            dt = self.allreduce(self._cfl_time_step(), "min")
+        return math.inf if dt >= 1.0e299 else dt
 
     @property
     def step_count(self) -> int:

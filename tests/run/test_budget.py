@@ -6,11 +6,13 @@ from __future__ import annotations
 
 import contextlib
 import io
+import json
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from warp_sph import budget as budgets
 from warp_sph.budget import RESIDUAL_TOLERANCE
 from warp_sph.config import load_config
 from warp_sph.progress import format_summary
@@ -99,6 +101,16 @@ def test_sedov_energy_gain_at_the_shipped_cfl_is_flagged(tmp_path):
     assert "time.cfl = 0.25" in err
     assert [v[0] for v in summary.violations] == ["total_energy"]
     assert "warning: total energy is not conserved" in "\n".join(format_summary(summary))
+    # Kept in the run directory: metadata.json's warnings and conservation figures, run.log as printed.
+    run = tmp_path / "coarse" / "sedov_2d"
+    meta = json.loads((run / "metadata.json").read_text())
+    warning = next(line for line in err.splitlines() if "warning: total energy changed" in line)
+    assert meta["warnings"] == summary.warnings == [warning]
+    assert meta["conservation"]["residuals"]["total_energy"] == summary.conservation["total_energy"]
+    assert [v["quantity"] for v in meta["conservation"]["violations"]] == ["total_energy"]
+    assert meta["summary"] == format_summary(summary)
+    log = (run / "run.log").read_text().splitlines()
+    assert warning in log and log[-len(meta["summary"]):] == meta["summary"]
     summary, err = summary_of("sedov_2d", args + ["time.cfl=0.1"], tmp_path / "fine")
     assert abs(summary.conservation["total_energy"]) < 1e-4
     assert "warning" not in err and summary.violations == []
@@ -120,3 +132,16 @@ def test_energy_advice_under_a_fixed_time_step():
 
     assert smaller_step_advice(None, 0.25) == "a smaller time.cfl (time.cfl = 0.25)"
     assert smaller_step_advice(1e-3, 0.25) == "a smaller time.dt (time.dt = 0.001 is fixed: time.cfl does not set it)"
+
+
+def test_energy_is_judged_against_its_scale_at_t0(tmp_path):
+    """Self-gravity: the collapse deepens |E_pot|, so the energy scale grows; the run's residual is
+    divided by the scale at t = 0 (the interval warnings use the same), not the larger one at the end,
+    which kept a 4.3e-3 error of an Evrard run below the 1e-3 tolerance."""
+    summary, _ = summary_of("evrard", ["scene.resolution=8", "time.t_end=0.3", "output.interval=0.3"], tmp_path)
+    initial = budgets.energy_scale(summary.initial_totals, self_gravity=True)
+    final = budgets.energy_scale(summary.final_totals, self_gravity=True)
+    assert final > initial * 1.01  # the collapse has begun
+    assert summary.scales["energy"] == initial
+    change = summary.final_totals["total_energy"] - summary.initial_totals["total_energy"]
+    assert summary.conservation["total_energy"] == pytest.approx(change / initial, rel=1e-9, abs=1e-15)

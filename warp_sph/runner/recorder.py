@@ -25,7 +25,7 @@ import warp as wp
 from .. import budget as budgets
 from .. import checkpoint as ckpt
 from ..config import Config
-from ..progress import RunProgress, smaller_step_advice
+from ..progress import RunProgress, format_summary, interrupt_line, smaller_step_advice, stop_lines
 from ..schedules import Callback, IterationInterval
 from ..simulation import NonFiniteStateError, Simulation
 
@@ -75,6 +75,8 @@ class RunSummary:
     checkpoints: list = field(default_factory=list)
     ranks: int = 1
     """MPI processes of the run (rank 0's device is `device`)."""
+    warnings: list = field(default_factory=list)
+    """The warnings the run printed while it stepped (a resumed run: those before its checkpoint too)."""
     fixed_dt: float | None = None
     """time.dt of the run (None: the CFL step), for the advice on a coarse step."""
     cfl: float = 0.0
@@ -157,7 +159,11 @@ class RunRecorder:
         self.start_time, self.start_step = sim.time, sim.step_count
         self.prior_wall = float(checkpoint.run.get("wall_seconds", 0.0)) if checkpoint is not None else 0.0
         self.display = RunProgress(log, progress, t_end, sim.particle_total, self.start_time, self.start_step)
-        self.warned: set[str] = set()
+        # The warnings given (kept in checkpoints, so that a resumed run neither repeats nor forgets them).
+        self.warnings: list[dict] = list(checkpoint.run.get("warnings", [])) if checkpoint is not None else []
+        self.warned: set[str] = {w["quantity"] for w in self.warnings}
+        self.rank_zero = sim.parallel is None or sim.comm.rank == 0
+        self._log_start(checkpoint)
         # The interval a snapshot judges starts at the previous snapshot (a resumed run: at the checkpoint).
         self.interval_start = (dict(self.initial_totals) if checkpoint is None else sim.totals(),
                                dict(self.budget.expected()), dict(self.budget.uncertainty()))
@@ -198,6 +204,25 @@ class RunRecorder:
             metadata["git_revision"] = written.get("git_revision")
         return metadata
 
+    def _log_start(self, checkpoint) -> None:
+        """run.log: a line for each invocation, then what the terminal shows (snapshot lines, warnings,
+        the summary or how the run stopped), appended as it goes."""
+        from .. import __version__
+
+        where = (f"resumed from {checkpoint.path.name} at t = {checkpoint.time:.6g}, step {checkpoint.step}"
+                 if checkpoint is not None else "started at t = 0")
+        self.log(f"# {_dt.datetime.now(_dt.timezone.utc).isoformat(timespec='seconds')} warp-sph {__version__}: "
+                 f"{shlex.join(sys.argv)} (pid {os.getpid()} on {socket.gethostname()}): {where}")
+
+    def log(self, *lines: str) -> None:
+        """Append lines to the run directory's run.log (rank 0; nothing without a run directory)."""
+        if self.run_dir is None or not self.rank_zero:
+            return
+        from ..io.run_directory import LOG_NAME
+
+        with open(self.run_dir.path / LOG_NAME, "a", encoding="utf-8") as f:
+            f.write("".join(line + "\n" for line in lines))
+
     def callbacks(self, interrupt_check) -> list[Callback]:
         """Everything periodic, in the order it runs at a host check: the budget first (the totals of a
         snapshot at this check include it), a checkpoint counts the snapshot taken at the same time,
@@ -223,6 +248,7 @@ class RunRecorder:
             return
         info = {**self.metadata, "status": status, "steps": s.step_count, "time": s.time,
                 "wall_seconds": self.wall_seconds(),
+                "warnings": [w["message"] for w in self.warnings] or None,
                 "updated": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"), **extra}
         self.run_dir.write_metadata({k: v for k, v in info.items() if v is not None})
 
@@ -237,6 +263,7 @@ class RunRecorder:
             "budget": self.budget.state_dict(),
             "wall_seconds": self.wall_seconds(),
             "setup_t_end": self.setup_t_end,
+            "warnings": self.warnings,
         }
 
     def save_checkpoint(self, s: Simulation) -> None:
@@ -260,7 +287,9 @@ class RunRecorder:
         self.snapshots += 1
         if s.step_count > 0:
             self._judge_interval(s, totals if totals is not None else s.totals())
-        self.display.snapshot(s, label)
+        dt = s.time_step()  # the step the run is taking, not the last one shortened to land here
+        self.display.snapshot(s, label, dt)
+        self.log(self.display.line(s, label, dt))
         self.update_status("running", s)
 
     def _judge_interval(self, s: Simulation, totals: dict) -> None:
@@ -279,10 +308,13 @@ class RunRecorder:
             hint = ("the time step may be too coarse for this flow: try "
                     + smaller_step_advice(self.config.time.dt, self.config.time.cfl)
                     if key == "total_energy" else "this should not happen: please report it")
-            print(f"warp-sph: warning: {key.replace('_', ' ')} changed by {value:+.3g} of its scale between "
-                  f"t = {self.interval_start_time:.6g} and {s.time:.6g} (beyond the tolerance {tolerance:.3g} of "
-                  f"{_scale_name(key)}; boundary work and external fields accounted for): {hint}",
-                  file=sys.stderr, flush=True)
+            message = (f"warp-sph: warning: {key.replace('_', ' ')} changed by {value:+.3g} of its scale between "
+                       f"t = {self.interval_start_time:.6g} and {s.time:.6g} (beyond the tolerance {tolerance:.3g} "
+                       f"of {_scale_name(key)}; boundary work and external fields accounted for): {hint}")
+            self.warnings.append({"quantity": key, "time": s.time, "message": message})
+            if self.rank_zero:
+                print(message, file=sys.stderr, flush=True)
+            self.log(message)
         self.interval_start_time = s.time
 
     # --- how the run ended ----------------------------------------------------------------------
@@ -305,6 +337,7 @@ class RunRecorder:
                     note = {"last_good_not_written": str(again)}
             note.update({"last_good_time": s.time, "last_good_step": s.step_count})
         self.update_status("failed", s, failed=str(err), error=str(err), **note)
+        self.log(*stop_lines(err, self.config))
 
     def interrupted(self, s: Simulation, interrupt, guard) -> None:
         """SIGINT/SIGTERM: a checkpoint of the state reached (unless abandoned or at step 0), and what
@@ -326,24 +359,29 @@ class RunRecorder:
         interrupt.time, interrupt.step = s.time, s.step_count
         self.update_status("interrupted", s, interrupted_by=interrupt.signal_name, abandoned=interrupt.abandoned,
                            checkpoint=None if written is None else str(Path(written).relative_to(run_path)))
+        self.log(interrupt_line(interrupt))
 
     def crashed(self, s: Simulation, err: BaseException) -> None:
         """Any other exception: the status says what it was."""
         self.display.close()
         self.update_status("failed", s, error=f"{type(err).__name__}: {err}")
+        self.log(f"warp-sph: error: {type(err).__name__}: {err}")
 
     def finished(self, s: Simulation, completed: bool) -> RunSummary:
         """The end of the run (t_end or --max-steps): the status, the conservation residuals against t = 0."""
         wall = wallclock.perf_counter() - self.start
         budget, scales = self.budget, self.scales
         final_totals = s.totals()
-        final_scales = {"momentum": max(scales["momentum"], budgets.momentum_scale(s)),
-                        "energy": max(scales["energy"], budgets.energy_scale(final_totals, self.self_gravity))}
+        # The scales at t = 0 judge the whole run as they judge each interval: a collapse that deepens
+        # |E_pot| must not dilute the error it made (Evrard: 4.3e-3 of the t = 0 scale read as < 1e-3 of
+        # the scale at the bounce); the scale now only where t = 0's is zero.
+        final_scales = {"momentum": scales["momentum"] or budgets.momentum_scale(s),
+                        "energy": scales["energy"] or budgets.energy_scale(final_totals, self.self_gravity)}
         expected = budget.expected()
         residual = budgets.residuals(self.initial_totals, final_totals, expected, final_scales)
-        self.update_status("finished", s, completed=bool(completed), t_end_reached=bool(completed))
+        violations = budgets.violations(residual, budget.point_mass, budget.uncertainty(), final_scales)
         files, checkpoint_files = self._files()
-        return RunSummary(
+        summary = RunSummary(
             steps=s.step_count,
             time=s.time,
             wall_seconds=wall,
@@ -363,23 +401,38 @@ class RunRecorder:
             budget_description=budget.describe(),
             budget_uncertainty=budget.uncertainty() if budget.active else {},
             scales=final_scales,
-            violations=budgets.violations(residual, budget.point_mass, budget.uncertainty(), final_scales),
+            violations=violations,
             energy_reference=ENERGY_REFERENCE + (" + |E_pot|" if self.self_gravity else ""),
             files=files,
             checkpoints=checkpoint_files,
             ranks=1 if s.parallel is None else s.comm.size,
             fixed_dt=self.config.time.dt,
             cfl=float(self.config.time.cfl),
+            warnings=[w["message"] for w in self.warnings],
         )
+        lines = format_summary(summary)
+        conservation = {
+            "time": s.time,
+            "residuals": residual,
+            "scales": final_scales,
+            "budget": summary.budget,
+            "budget_description": summary.budget_description if budget.active else None,
+            "violations": [{"quantity": k, "residual": v, "tolerance": t} for k, v, t in violations],
+        }
+        self.update_status("finished", s, completed=bool(completed), t_end_reached=bool(completed),
+                           conservation={k: v for k, v in conservation.items() if v is not None},
+                           summary=lines)
+        self.log(*lines)
+        return summary
 
     def _files(self) -> tuple[list[Path], list[Path]]:
         """(every file of the run directory for this run, its checkpoints): RunSummary.files/checkpoints."""
         if self.run_dir is None:
             return [], []
-        from ..io.run_directory import CONFIG_NAME, METADATA_NAME, TOTALS_NAME
+        from ..io.run_directory import CONFIG_NAME, LOG_NAME, METADATA_NAME, TOTALS_NAME
 
         run_dir = self.run_dir
-        files = [run_dir.path / name for name in (CONFIG_NAME, METADATA_NAME, TOTALS_NAME)]
+        files = [run_dir.path / name for name in (CONFIG_NAME, METADATA_NAME, TOTALS_NAME, LOG_NAME)]
         files.append(run_dir.pvd_path)
         files += [run_dir.pvd_path.parent / rel for _, rel in run_dir.pvd.entries()]
         checkpoint_files = [p for _, p in ckpt.list_checkpoints(run_dir.path)]
