@@ -250,20 +250,31 @@ def _check(config) -> int:
 
 
 def _check_on(config, device) -> int:
+    """What `run` checks, through the same functions and in the same order (runner.preflight), so that
+    both refuse the same input with the same message and exit code; then what the run would compile,
+    allocate, write and take. Above CHECK_BUILD_PARTICLES the scene is built at a smaller resolution
+    (resources.sample_config), which the timed sample also uses."""
     from . import resources
     from .physics.spec import plan_run
     from .progress import format_duration
-    from .scenes import build_scene
+    from .runner.preflight import build_simulation
     from .schema import ConfigError
 
     particles, exact = resources.particle_count(config)
+    resources.check_output_plan(config, particles)
     memory_error = None
     try:
         resources.check_memory(config, device, particles=particles)
     except ConfigError as err:
-        memory_error = err
+        memory_error = err  # reported after the description, as the run would refuse it
     whole = particles <= CHECK_BUILD_PARTICLES and memory_error is None
-    scene = build_scene(config if whole else resources.sample_config(config))
+    try:
+        sim, scene = build_simulation(config if whole else resources.sample_config(config), device,
+                                      keep_last_good=False)
+    except (ConfigError, ValueError):
+        if memory_error is not None:
+            raise memory_error from None  # the run's first refusal
+        raise
     ic = scene.initial_conditions
     if whole:
         particles, exact = ic.particle_count, True
@@ -289,18 +300,24 @@ def _check_on(config, device) -> int:
           f"= {resources.format_bytes(plan_out.snapshots * plan_out.snapshot_bytes)} (uncompressed: zlib makes them "
           f"smaller), checkpoints {plan_out.checkpoints} x {resources.format_bytes(plan_out.checkpoint_bytes)}")
     try:
-        timing = resources.time_per_step(config, device)
-        per_step = particles / timing.rate
+        # The sample as the run builds it (its checks included): the scene itself when it is small.
+        small = resources.sample_config(config)
+        if small.scene.model_dump() != sim.config.scene.model_dump():
+            del sim
+            sim, _ = build_simulation(small, device, keep_last_good=False)
+        timing = resources.time_per_step(config, device, sim=sim)
+        exponent = resources.step_cost_exponent(config)
+        per_step = timing.seconds / timing.steps * (particles / timing.particles) ** exponent
         steps = config.time.t_end / timing.dt * (particles / timing.particles) ** (1.0 / layout.dimension) \
             if timing.dt > 0 else float("nan")
+        scaling = "N^2 (direct self-gravity sums every pair)" if exponent == 2.0 else "N"
         print(f"# time per step  ~{format_duration(per_step)} on "
               f"{device} (from a timed sample: {timing.steps} steps of {timing.particles} particles, "
-              f"{timing.rate:.3g} particle-steps/s; " + ("on a GPU small samples are launch-bound, so this is an "
-                                                          "upper bound; " if device.is_cuda else "")
+              f"{timing.rate:.3g} particle-steps/s, scaled as {scaling}; "
+              + ("on a GPU small samples are launch-bound, so this is an upper bound; " if device.is_cuda else "")
               + f"~{steps:.3g} steps to t_end by the sample's dt scaled with h, ~{format_duration(steps * per_step)})")
     except Exception as err:  # the estimate is advisory: a sample that fails says so
         print(f"# time per step  not measured: the timed sample failed ({type(err).__name__}: {err})")
-    resources.check_output_plan(config, particles)
     if memory_error is not None:
         raise memory_error
     return 0

@@ -137,7 +137,21 @@ def largest_resolution(config, particles: float, lower: int = 1) -> int | None:
 
 
 def minimum_resolution(config) -> int:
-    return int(getattr(SCENES[config.scene_type], "min_resolution", 1) or 1)
+    """The least scene.resolution the scene accepts with the config's other keys."""
+    scene = SCENES[config.scene_type]
+    lowest = int(scene.min_resolution or 1)
+    if scene.minimum_resolution is not None:
+        lowest = max(lowest, int(scene.minimum_resolution(config)))
+    return lowest
+
+
+def step_cost_exponent(config) -> float:
+    """How the cost of a step grows with the particle count N: N^2 with direct self-gravity (every pair
+    is summed), else N (neighbour sweeps, and the tree's N log N taken as N)."""
+    gravity = config.physics.gravity
+    if gravity is not None and gravity.self_gravity and gravity.method == "direct":
+        return 2.0
+    return 1.0
 
 
 def sample_config(config):
@@ -481,14 +495,16 @@ class StepTiming:
         return self.steps * self.particles / self.seconds if self.seconds > 0 else math.inf
 
 
-def time_per_step(config, device=None, min_seconds: float = 0.3, max_steps: int = 200) -> StepTiming:
-    """Time steps of the small version of the scene on `device`, after warm-up steps that compile
-    the kernels (a sort every run.sort_interval steps included)."""
+def time_per_step(config, device=None, min_seconds: float = 0.3, max_steps: int = 200, sim=None) -> StepTiming:
+    """Time steps of the small version of the scene (sample_config; or `sim`, a Simulation of it, as the
+    run would build it) on `device`, after warm-up steps that compile the kernels (a sort every
+    run.sort_interval steps included)."""
     from .simulation import Simulation
 
-    small = sample_config(config)
-    scene = build_scene(small)
-    sim = Simulation(scene.initial_conditions, small, device=device, scene=scene)
+    small = sample_config(config) if sim is None else sim.config
+    if sim is None:
+        scene = build_scene(small)
+        sim = Simulation(scene.initial_conditions, small, device=device, scene=scene)
     sim.step(max(2, small.run.sort_interval + 1))
     steps, start = 0, wallclock.perf_counter()
     batch = max(1, small.run.check_interval)

@@ -4,7 +4,8 @@ A scene module defines NAME, DESCRIPTION, its table `SceneConfig` (a schema.Tabl
 `build(config) -> Scene` (warp_sph.initial_conditions: particles, not solver settings) and
 `particle_count(config) -> int`, the count `build` makes, from the parameters alone (no particles:
 warp_sph.resources sizes a run with it before anything is allocated; `COUNT_IS_ESTIMATE = True`
-where it is an estimate) and, where it has a resolution, `MIN_RESOLUTION`, the least one it accepts;
+where it is an estimate) and, where it has a resolution, `MIN_RESOLUTION`, the least one it accepts (or `minimum_resolution(config)`
+where that depends on the other keys);
 the registry below imports it and lists it in SCENE_MODULES, the order `warp-sph scenes` and the
 docs use.
 warp_sph.config turns the tables into the [scene] union; `build_scene` runs a scene of a config.
@@ -38,6 +39,9 @@ class SceneType:
     """The set-up evaluates an Engine of the particles (device memory of its own while it runs)."""
     path_keys: tuple = ()
     """Keys of the table that are paths (resolved against the config file's folder)."""
+    minimum_resolution: Callable | None = None
+    """config -> the least resolution it accepts with its other keys, where that depends on them
+    (riemann_1d: the density ratio); else min_resolution."""
 
 
 def scene_type(module) -> SceneType:
@@ -45,7 +49,8 @@ def scene_type(module) -> SceneType:
                          type=(Literal[module.NAME], module.NAME))
     return SceneType(module.NAME, module.DESCRIPTION, table, module.build, module.particle_count,
                      getattr(module, "COUNT_IS_ESTIMATE", False), getattr(module, "MIN_RESOLUTION", None),
-                     getattr(module, "SETUP_EVALUATES", False), tuple(getattr(module, "PATH_KEYS", ())))
+                     getattr(module, "SETUP_EVALUATES", False), tuple(getattr(module, "PATH_KEYS", ())),
+                     getattr(module, "minimum_resolution", None))
 
 
 SCENES: dict[str, SceneType] = {module.NAME: scene_type(module) for module in SCENE_MODULES}

@@ -78,6 +78,23 @@ def particle_count(config) -> int:
     return layout["count_left"] + layout["count_right"]
 
 
+def minimum_resolution(config) -> int:
+    """The least scene.resolution at which check_resolution passes with the config's other keys (1 when
+    smoothing.h is given: the resolution does not set h then). h follows 1 / resolution, so the
+    resolution that brings each state to MIN_STATE_LENGTHS smoothing lengths follows from one spacing."""
+    s, sm = config.scene, config.smoothing
+    if sm.h is not None:
+        return 1
+    x_min, x_max = s.domain
+    spacings = {"left": 1.0, "right": s.left.density / s.right.density}  # at resolution 1
+    extents = {"left": s.x0 - x_min, "right": x_max - s.x0}
+    needed = 1
+    for side in ("left", "right"):
+        h = sm.eta * (max(spacings.values()) if sm.h_mode == "uniform" else spacings[side])
+        needed = max(needed, int(np.ceil(MIN_STATE_LENGTHS * h / extents[side] * (1.0 - 1e-12))))
+    return needed
+
+
 def check_resolution(config) -> None:
     """Each state must span MIN_STATE_LENGTHS smoothing lengths of scene.domain (ConfigError naming
     scene.resolution, or smoothing.h when it is given)."""
