@@ -67,6 +67,11 @@ class Snapshot:
     def __contains__(self, name: str) -> bool:
         return name in self.fields
 
+    def __repr__(self) -> str:
+        # Short: the dataclass default would print every array (a notebook cell showing a snapshot).
+        return (f"Snapshot(index={self.index}, time={self.time:.6g}, particles={self.particle_count}, "
+                f"fields=[{', '.join(sorted(self.fields))}], path={str(self.path)!r})")
+
     @property
     def particle_count(self) -> int:
         return len(self.positions)

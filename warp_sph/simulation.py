@@ -188,6 +188,22 @@ class Simulation(Engine):
         time_step() is the step the run is taking)."""
         return self._dt
 
+    def field_names(self) -> list[str]:
+        """The names get() accepts in this run: the allocated state arrays and internal_energy."""
+        return list(self.layout.field_names) + ["internal_energy"]
+
+    def get(self, name: str, order: str = "id") -> np.ndarray:
+        """A field as numpy; order="id" sorts by particle_id (stable across reordering), "memory" as stored.
+        A name this run does not hold is a KeyError listing the valid ones (and the nearest)."""
+        names = self.field_names()
+        if name not in names:
+            import difflib
+
+            near = difflib.get_close_matches(str(name), names, n=1)
+            hint = f"did you mean {near[0]!r}? " if near else ""
+            raise KeyError(f"get({name!r}): this run has no field {name!r}; {hint}valid names: {', '.join(names)}")
+        return super().get(name, order)
+
     def time_step(self) -> float:
         """The time step the run is taking: time.dt when fixed, else the CFL step C min_i h_i / v_sig,i of
         the current state, before it is shortened to land on an output time (one reduction; on several
@@ -232,6 +248,9 @@ class Simulation(Engine):
         `callbacks` whose schedules are due run (warp_sph.schedules); the check that ends the run
         (t_end, default t_stop, or max_steps) also runs those that want the end.
         """
+        if not t_stop >= self._time:
+            raise ValueError(f"advance_to({t_stop!r}): the simulation is at t = {self._time!r} already; it "
+                             f"cannot step back in time")
         batch = self.config.run.check_interval
         start_time = self._time
         t_end = t_stop if t_end is None else t_end

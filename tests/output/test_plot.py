@@ -446,3 +446,21 @@ def test_movie_without_pillow_says_so(sod_run, monkeypatch, tmp_path):
     rc, _, err = run_cli("plot", str(sod_run), "--movie", "--out", str(tmp_path / "p"))
     assert rc == 2 and "pillow" in err
     assert not (tmp_path / "p").exists()
+
+
+def test_figures_take_the_run_of_read_run(kh_run):
+    """The user guide's `kh_mode_figure(read_run(...))` (today: TypeError); render() gives a RenderedMap
+    whose values, or np.asarray of it, are the picture."""
+    from warp_sph import read_run
+    from warp_sph.analysis.render import render
+    from warp_sph.plot import kh_mode_figure, map_figure
+
+    run = read_run(kh_run)
+    assert kh_mode_figure(run).axes and map_figure(run, pixels=32).axes
+    with pytest.raises(TypeError, match="read_run"):
+        kh_mode_figure(42)
+    snap = run[-1]
+    rendered = render(snap.positions, snap["pressure"], snap["mass"], snap["density"], snap["smoothing_length"],
+                      extent=(0, 1, 0, 1), pixels=16, normalise=True, periodic=(True, True))
+    assert isinstance(rendered.values, np.ndarray) and rendered.values.shape == (16, 16)
+    np.testing.assert_array_equal(np.asarray(rendered), rendered.values)

@@ -65,6 +65,10 @@ class RenderedMap:
     depth_axis: int | None
     slice_position: float | None
 
+    def __array__(self, dtype=None, copy=None):
+        """np.asarray(rendered) is the picture itself, `values`."""
+        return np.asarray(self.values, dtype=dtype)
+
     @property
     def pixel_size(self) -> tuple[float, float]:
         x0, x1, y0, y1 = self.extent

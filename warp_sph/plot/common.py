@@ -192,4 +192,13 @@ def new_figure(size):
 
 
 def as_run_data(run) -> RunData:
-    return run if isinstance(run, RunData) else load_run(run)
+    """A RunData from what a figure function is given: a RunData, the RunSeries of warp_sph.read_run, or
+    a run directory (or its sim.pvd)."""
+    if isinstance(run, RunData):
+        return run
+    if isinstance(run, RunSeries):
+        return RunData(run, exact_solution(run.config))
+    if not isinstance(run, (str, os.PathLike)):
+        raise TypeError(f"a figure needs a run: the result of warp_sph.read_run, or a run directory; got "
+                        f"{type(run).__name__}")
+    return load_run(run)
