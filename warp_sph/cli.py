@@ -137,10 +137,10 @@ def main(argv: list[str] | None = None) -> int:
     except Interrupted as err:
         from .progress import interrupt_line
 
-        print(interrupt_line(err), file=sys.stderr)
+        _error(interrupt_line(err))  # every process was interrupted alike: the first one says so
         return err.exit_code
     except KeyboardInterrupt:
-        print("warp-sph: interrupted (SIGINT) before the run started: nothing was written", file=sys.stderr)
+        _error("warp-sph: interrupted (SIGINT) before the run started: nothing was written")
         return EXIT_SIGINT
 
 

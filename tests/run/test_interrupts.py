@@ -92,3 +92,29 @@ def test_finished_run_metadata_records_status_steps_wall_time_and_final_time(tmp
     assert meta["time"] == 0.05 and meta["steps"] > 0 and meta["wall_seconds"] > 0
     assert isinstance(meta["pid"], int)
     assert meta["host"] and meta["updated"] >= meta["created"]
+
+
+def test_on_several_processes_one_line_names_mpiexec(monkeypatch, tmp_path, capsys):
+    """Every rank is interrupted alike: only rank 0 prints the line, and its resume command runs the
+    checkpoint on as many processes (mpiexec -n N) as wrote it."""
+    import warp_sph.runner as runner
+    from warp_sph.cli import main
+    from warp_sph.interrupts import Interrupted
+    from warp_sph.runner import resume_command
+
+    run = tmp_path / "run"
+    assert resume_command(run, 4).startswith("mpiexec -n 4 warp-sph run ")
+    assert resume_command(run, 4).endswith(resume_command(run)) and resume_command(run).startswith("warp-sph run")
+
+    def interrupted(config, **kwargs):
+        err = Interrupted(signal.SIGTERM)
+        err.run_directory, err.time, err.step = run, 0.5, 10
+        err.resume_command = resume_command(run, 2)
+        raise err
+
+    monkeypatch.setattr(runner, "run_config", interrupted)
+    for rank, printed in (("1", ""), ("0", "resume with: mpiexec -n 2 warp-sph run")):
+        monkeypatch.setenv("PMI_RANK", rank)
+        assert main(["run", KH, "--device", "cpu", "--out", str(run)]) == 143
+        err = capsys.readouterr().err
+        assert (printed in err) if printed else "interrupted" not in err, err

@@ -100,11 +100,14 @@ def _shown_path(path: Path) -> str:
     return shlex.quote(relative if not relative.startswith("..") else str(path))
 
 
-def resume_command(run_dir: Path) -> str:
-    """The command that continues the run in `run_dir` from its last checkpoint."""
+def resume_command(run_dir: Path, ranks: int = 1) -> str:
+    """The command that continues the run in `run_dir` from its last checkpoint (on `ranks` processes:
+    under mpiexec -n ranks, as a checkpoint of several processes is read back by as many)."""
     from ..io.run_directory import CONFIG_NAME
 
-    return f"warp-sph run {_shown_path(Path(run_dir) / CONFIG_NAME)} --resume {_shown_path(Path(run_dir))}"
+    launcher = f"mpiexec -n {int(ranks)} " if ranks > 1 else ""
+    return (f"{launcher}warp-sph run {_shown_path(Path(run_dir) / CONFIG_NAME)} "
+            f"--resume {_shown_path(Path(run_dir))}")
 
 
 def _scale_name(key: str) -> str:
@@ -355,7 +358,8 @@ class RunRecorder:
         run_path = None if self.run_dir is None else self.run_dir.path
         interrupt.checkpoint = written
         interrupt.run_directory = run_path
-        interrupt.resume_command = resume_command(run_path) if written is not None else None
+        ranks = 1 if s.parallel is None else s.comm.size
+        interrupt.resume_command = resume_command(run_path, ranks) if written is not None else None
         interrupt.time, interrupt.step = s.time, s.step_count
         self.update_status("interrupted", s, interrupted_by=interrupt.signal_name, abandoned=interrupt.abandoned,
                            checkpoint=None if written is None else str(Path(written).relative_to(run_path)))
