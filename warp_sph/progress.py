@@ -96,6 +96,21 @@ class RunProgress:
             self._bar = None
 
 
+def process_seconds() -> float | None:
+    """Wall seconds since this process started (Linux /proc; None elsewhere): what a user timing the
+    command sees, imports, set-up and the first kernel compilation included."""
+    import os
+
+    try:
+        with open("/proc/self/stat") as f:
+            fields = f.read().rsplit(")", 1)[1].split()
+        with open("/proc/uptime") as f:
+            uptime = float(f.read().split()[0])
+        return max(0.0, uptime - int(fields[19]) / os.sysconf("SC_CLK_TCK"))
+    except (OSError, ValueError, IndexError):
+        return None
+
+
 def format_duration(seconds: float) -> str:
     """12 ms, 1.2 s, 3 min 05 s, 2 h 10 min, 3.5 days."""
     if seconds <= 0.0:
@@ -133,6 +148,8 @@ def format_summary(summary) -> list[str]:
         f"{state}: t = {summary.time:.6g} after {summary.steps} steps, {summary.particle_count} particles on "
         f"{summary.device}{_ranks_text(getattr(summary, 'ranks', 1))}, {summary.wall_seconds:.2f} s wall "
         f"({summary.particle_steps_per_second:.3g} particle-steps/s)"
+        + (f"; {summary.process_seconds:.1f} s since the process started (imports, set-up, kernel compilation)"
+           if getattr(summary, "process_seconds", None) is not None else "")
     ]
     if summary.resumed_from is not None:
         lines.append(f"resumed from {summary.resumed_from.name} at t = {summary.start_time:.6g}, step "

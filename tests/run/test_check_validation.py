@@ -77,3 +77,13 @@ def test_time_per_step_scales_as_n_squared_with_direct_gravity():
     rc, out, err = run_cli("check", EVRARD, "--device", "cpu", "--set", "scene.resolution=10")
     assert rc == 0, err
     assert "scaled as N^2 (direct self-gravity" in out
+
+
+def test_the_user_guide_states_sods_minimum_resolution_as_the_code_has_it():
+    import re
+
+    text = (REPO / "docs" / "user-guide.md").read_text()
+    stated = int(re.search(r"\(`configs/sod.toml`: (\d+); the error stops converging", text).group(1))
+    assert stated == resources.minimum_resolution(load_config(SOD))
+    rc, _, err = run_cli("run", SOD, "--no-output", "--quiet", "--set", f"scene.resolution={stated - 1}")
+    assert rc == EXIT_BAD_CONFIG and f"use scene.resolution >= {stated}" in err

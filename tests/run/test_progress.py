@@ -128,3 +128,16 @@ def test_progress_modes():
         choose_mode(io.StringIO(), "fancy")
     progress = RunProgress(None, "auto", 1.0, 10)
     progress.close()
+
+
+def test_summary_says_how_long_the_process_took():
+    """The stepping wall time leaves out imports, set-up and the first compile; the summary gives the
+    process's own wall time too (today: 1.8 s printed for a 14.6 s command)."""
+    import time as _time
+
+    from warp_sph.progress import process_seconds
+
+    first = process_seconds()
+    assert first is not None and first > 0
+    _time.sleep(0.05)
+    assert process_seconds() >= first + 0.04

@@ -25,7 +25,14 @@ import warp as wp
 from .. import budget as budgets
 from .. import checkpoint as ckpt
 from ..config import Config
-from ..progress import RunProgress, format_summary, interrupt_line, smaller_step_advice, stop_lines
+from ..progress import (
+    RunProgress,
+    format_summary,
+    interrupt_line,
+    process_seconds,
+    smaller_step_advice,
+    stop_lines,
+)
 from ..schedules import Callback, IterationInterval
 from ..simulation import NonFiniteStateError, Simulation
 
@@ -77,6 +84,9 @@ class RunSummary:
     """MPI processes of the run (rank 0's device is `device`)."""
     warnings: list = field(default_factory=list)
     """The warnings the run printed while it stepped (a resumed run: those before its checkpoint too)."""
+    process_seconds: float | None = None
+    """Wall time since the process started (progress.process_seconds): imports, set-up and the first
+    kernel compilation included, which wall_seconds leaves out; None where unknown."""
     fixed_dt: float | None = None
     """time.dt of the run (None: the CFL step), for the advice on a coarse step."""
     cfl: float = 0.0
@@ -413,6 +423,7 @@ class RunRecorder:
             fixed_dt=self.config.time.dt,
             cfl=float(self.config.time.cfl),
             warnings=[w["message"] for w in self.warnings],
+            process_seconds=process_seconds(),
         )
         lines = format_summary(summary)
         conservation = {
