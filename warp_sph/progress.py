@@ -74,13 +74,18 @@ class RunProgress:
             return None
         return max(0.0, (self.t_end - time) * wall / done)
 
-    def snapshot(self, sim, label: str) -> None:
+    def line(self, sim, label: str, dt: float | None = None) -> str:
+        """The line of a snapshot, as "lines" mode prints it (and run.log keeps it); dt: the step the run
+        is taking (Simulation.time_step(); default sim.dt, the last step, shortened to land on the output)."""
+        wall = self._clock() - self._start
+        eta = self.eta_seconds(sim.time)
+        dt = sim.dt if dt is None else dt
+        return (f"{label}  t = {sim.time:.6g}  step {sim.step_count}  dt = {dt:.3g}  "
+                f"wall {format_duration(wall)}  ETA {'?' if eta is None else format_duration(eta)}")
+
+    def snapshot(self, sim, label: str, dt: float | None = None) -> None:
         if self.mode == "lines":
-            wall = self._clock() - self._start
-            eta = self.eta_seconds(sim.time)
-            print(f"{label}  t = {sim.time:.6g}  step {sim.step_count}  dt = {sim.dt:.3g}  "
-                  f"wall {format_duration(wall)}  ETA {'?' if eta is None else format_duration(eta)}",
-                  file=self.stream, flush=True)
+            print(self.line(sim, label, dt), file=self.stream, flush=True)
         elif self.mode == "bar":
             self.batch(sim)
 
@@ -89,6 +94,21 @@ class RunProgress:
             self._bar.refresh()
             self._bar.close()
             self._bar = None
+
+
+def process_seconds() -> float | None:
+    """Wall seconds since this process started (Linux /proc; None elsewhere): what a user timing the
+    command sees, imports, set-up and the first kernel compilation included."""
+    import os
+
+    try:
+        with open("/proc/self/stat") as f:
+            fields = f.read().rsplit(")", 1)[1].split()
+        with open("/proc/uptime") as f:
+            uptime = float(f.read().split()[0])
+        return max(0.0, uptime - int(fields[19]) / os.sysconf("SC_CLK_TCK"))
+    except (OSError, ValueError, IndexError):
+        return None
 
 
 def format_duration(seconds: float) -> str:
@@ -114,6 +134,13 @@ def _ranks_text(ranks: int) -> str:
     return f" x {ranks} ranks" if ranks > 1 else ""
 
 
+def smaller_step_advice(fixed_dt: float | None, cfl: float) -> str:
+    """What to lower when the time step is too coarse: time.cfl sets the step only without a fixed time.dt."""
+    if fixed_dt is not None:
+        return f"a smaller time.dt (time.dt = {fixed_dt:g} is fixed: time.cfl does not set it)"
+    return f"a smaller time.cfl (time.cfl = {cfl:g})"
+
+
 def format_summary(summary) -> list[str]:
     """The CLI's end-of-run lines for a runner.RunSummary."""
     state = "finished" if summary.completed else "stopped at --max-steps"
@@ -121,6 +148,8 @@ def format_summary(summary) -> list[str]:
         f"{state}: t = {summary.time:.6g} after {summary.steps} steps, {summary.particle_count} particles on "
         f"{summary.device}{_ranks_text(getattr(summary, 'ranks', 1))}, {summary.wall_seconds:.2f} s wall "
         f"({summary.particle_steps_per_second:.3g} particle-steps/s)"
+        + (f"; {summary.process_seconds:.1f} s since the process started (imports, set-up, kernel compilation)"
+           if getattr(summary, "process_seconds", None) is not None else "")
     ]
     if summary.resumed_from is not None:
         lines.append(f"resumed from {summary.resumed_from.name} at t = {summary.start_time:.6g}, step "
@@ -140,10 +169,10 @@ def format_summary(summary) -> list[str]:
             lines.append(f"  accounted for: {summary.budget_description}: momentum ({', '.join(axes)}) "
                          f"[{pushed}], total energy {_fmt(b['total_energy'])} (absolute; the errors above are "
                          f"what is left of the change)")
+        advice = smaller_step_advice(getattr(summary, "fixed_dt", None), getattr(summary, "cfl", 0.0))
         for key, value, tolerance in summary.violations:
             lines.append(f"  warning: {key.replace('_', ' ')} is not conserved: {value:+.3g}, beyond the tolerance "
-                         f"{tolerance:g}" + (" (a smaller time.cfl conserves it better)" if key == "total_energy"
-                                             else ""))
+                         f"{tolerance:g}" + (f" ({advice} conserves it better)" if key == "total_energy" else ""))
     if summary.output_directory is not None:
         lines.append(f"output: {summary.output_directory}/sim.pvd ({summary.snapshots} snapshots)")
         lines.append("files: " + _files_text(summary.output_directory, summary.files))
@@ -160,3 +189,30 @@ def _files_text(root: Path, files: list[Path]) -> str:
         parts.append(group[0] if len(group) == 1 else f"{group[0]} .. {Path(group[-1]).name} ({len(group)} files)")
     parts += [n for n in others if n.startswith("checkpoints/")]
     return ", ".join(parts)
+
+
+def stop_lines(err, config) -> list[str]:
+    """What a run stopped by a non-finite state or a collapsed time step prints (on stderr)."""
+    lines = [f"warp-sph: run stopped: {err}"]
+    if config.time.dt is not None:
+        lines.append(f"warp-sph: hint: the fixed time step may be too large for this flow: try "
+                     f"{smaller_step_advice(config.time.dt, config.time.cfl)}, or leave time.dt unset for the "
+                     f"CFL step")
+    return lines
+
+
+def interrupt_line(err) -> str:
+    """The one line an interrupted run prints (interrupts.Interrupted, as the runner completed it)."""
+    where = getattr(err, "time", None)
+    at = "" if where is None else f" at t = {where:.6g}, step {err.step}"
+    command = getattr(err, "resume_command", None)
+    if getattr(err, "run_directory", None) is None and where is None:
+        return f"warp-sph: interrupted by {err.signal_name} during set-up: nothing to resume, run it again"
+    if command is None:
+        if getattr(err, "run_directory", None) is None:
+            return f"warp-sph: interrupted by {err.signal_name}{at}: --no-output wrote no checkpoint, nothing to resume"
+        return f"warp-sph: interrupted by {err.signal_name}{at} before the first checkpoint: run it again"
+    if err.abandoned:
+        return (f"warp-sph: interrupted by {err.signal_name}{at}, the step abandoned; resume from the last "
+                f"checkpoint with: {command}")
+    return f"warp-sph: interrupted by {err.signal_name}{at}: checkpoint written; resume with: {command}"

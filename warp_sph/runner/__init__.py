@@ -31,6 +31,7 @@ before anything is written), recorder.py (what a run writes while it steps and w
 
 from __future__ import annotations
 
+import contextlib
 import json
 import sys
 from pathlib import Path
@@ -50,8 +51,10 @@ from .preflight import (
     check_writable,
     config_header,
     default_output_directory,
+    lock_run_directory,
     on_rank_zero,
     open_resume,
+    setup_config,
 )
 from .recorder import (
     ENERGY_REFERENCE,
@@ -95,34 +98,53 @@ def run_config(
 
 
 def _run_config(config, output_directory, write_output, overwrite, max_steps, log, resume, progress, guard, comm):
+    # The run directory's lock (rank 0 holds it) is taken before anything in it is read or removed,
+    # and held until the run has ended, however it ends.
+    with contextlib.ExitStack() as held:
+        return _run_locked(config, output_directory, write_output, overwrite, max_steps, log, resume, progress,
+                           guard, comm, held)
+
+
+def _run_locked(config, output_directory, write_output, overwrite, max_steps, log, resume, progress, guard, comm,
+                held):
     if comm.rank != 0:
         log = None
     checkpoint = None
+    locked = False
+    if resume is not None and write_output and Path(resume).is_dir():
+        held.callback(lock_run_directory(comm, Path(resume)).release)
+        locked = True
     if resume is not None:
         checkpoint = open_resume(config, resume, output_directory, write_output, overwrite, comm)
         output_directory = resume
         overwrite = checkpoint is None  # no checkpoint: start again in that directory
+    # A resumed scene is set up as the run was at t = 0: a scene's layout may depend on time.t_end
+    # (riemann_1d extends its tube by the distance a signal travels by t_end), and a longer t_end
+    # continues the particles of the checkpoint.
+    setup = config if checkpoint is None else setup_config(config, checkpoint, announce=comm.rank == 0)
 
     # Everything that can fail on the input happens before the run directory is touched, and the
     # sizes before anything is allocated.
     device = resolve(config)
-    particles, _ = resources.particle_count(config)
+    particles, _ = resources.particle_count(setup)
     resources.check_output_plan(config, particles)
-    resources.check_memory(config, device, write_output=write_output, particles=particles)
+    resources.check_memory(setup, device, write_output=write_output, particles=particles)
     path = Path(output_directory or default_output_directory(config)) if write_output else None
     if path is not None:
         on_rank_zero(comm, lambda: check_writable(path))
+        if not locked:
+            held.callback(lock_run_directory(comm, path).release)
 
     with CompileNotice(log if progress != "off" else None):
         # On several processes each one takes its own device (cuda:<node-local rank>, devices.resolve_device).
-        sim, scene = build_simulation(config, device if comm.size == 1 else None, keep_last_good=write_output, comm=comm)
+        sim, scene = build_simulation(setup, device if comm.size == 1 else None, keep_last_good=write_output, comm=comm)
         if checkpoint is not None:
             try:
                 sim.load_state_dict(checkpoint.state)
             except ValueError as err:
                 raise ConfigError("--resume", str(resume), "", message=(
-                    f"--resume: the config sets up a different simulation from {checkpoint.path.name}: {err} "
-                    f"(a scene's set-up may depend on time.t_end, e.g. riemann_1d's extended domain)")) from err
+                    f"--resume: the config sets up a different simulation from {checkpoint.path.name}: {err}"
+                )) from err
         run_dir = None
         metadata = {}
         if path is not None:
@@ -149,7 +171,8 @@ def _run_config(config, output_directory, write_output, overwrite, max_steps, lo
             run_dir.write_config(config.to_dict(), header=config_header(config))
             metadata = {k: v for k, v in metadata.items() if v is not None}
         return _execute(sim, config, config.time.t_end, run_dir=run_dir, metadata=metadata, checkpoint=checkpoint,
-                        max_steps=max_steps, log=log, progress=progress, guard=guard, checkpoints=True)
+                        max_steps=max_steps, log=log, progress=progress, guard=guard, checkpoints=True,
+                        setup_t_end=setup.time.t_end)
 
 
 def write_run(sim: Simulation, directory: str | Path, t_end: float | None = None, *, interval: float | None = None,
@@ -162,7 +185,7 @@ def write_run(sim: Simulation, directory: str | Path, t_end: float | None = None
     write restart checkpoints (resumable with `warp-sph run` only when the config is a whole config file
     with a scene).
     """
-    from ..io.run_directory import RunDirectory
+    from ..io.run_directory import RunLock
 
     config = sim.config
     t_end = t_end if t_end is not None else config.time.t_end
@@ -170,6 +193,17 @@ def write_run(sim: Simulation, directory: str | Path, t_end: float | None = None
         raise ValueError("write_run: give t_end (the simulation's config has no time.t_end)")
     if not t_end > sim.time:
         raise ValueError(f"write_run: t_end = {t_end} must be after the current time {sim.time}")
+    lock = RunLock(directory).acquire()
+    try:
+        return _write_run_locked(sim, config, directory, t_end, interval, overwrite, max_steps, log, progress,
+                                 checkpoints)
+    finally:
+        lock.release()
+
+
+def _write_run_locked(sim, config, directory, t_end, interval, overwrite, max_steps, log, progress, checkpoints):
+    from ..io.run_directory import RunDirectory
+
     run_dir = RunDirectory(directory, overwrite=overwrite)
     data = config.to_dict() if isinstance(config, Config) else to_dict(config)
     data.setdefault("time", {})["t_end"] = float(t_end)
@@ -183,12 +217,12 @@ def write_run(sim: Simulation, directory: str | Path, t_end: float | None = None
 
 
 def _execute(sim: Simulation, config, t_end: float, *, run_dir, metadata: dict, checkpoint, max_steps, log,
-             progress, guard, checkpoints: bool, output=None) -> RunSummary:
+             progress, guard, checkpoints: bool, output=None, setup_t_end: float | None = None) -> RunSummary:
     """The run loop shared by run_config and write_run: the schedules call the recorder between
     batches; how the run ends (finished, failed, interrupted) is the recorder's to write."""
     recorder = RunRecorder(sim, config, t_end, run_dir=run_dir, metadata=metadata, checkpoint=checkpoint,
                            output=output if output is not None else config.output, checkpoints=checkpoints,
-                           log=log, progress=progress)
+                           log=log, progress=progress, setup_t_end=setup_t_end)
     callbacks = recorder.callbacks(_interrupt_check(guard, sim))
     guard.running()
     try:
