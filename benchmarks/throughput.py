@@ -33,7 +33,7 @@ import warp as wp
 
 
 from warp_sph import Simulation  # noqa: E402
-from warp_sph.neighbors import grid_point_function  # noqa: E402
+from warp_sph.neighbours import grid_point_function  # noqa: E402
 from warp_sph.precision import grid_vector_type, vector_type  # noqa: E402
 from warp_sph.space import space_functions  # noqa: E402
 
@@ -114,7 +114,7 @@ def count_pairs(sim) -> tuple[int, int]:
         wp.atomic_add(total, 1, visited)
 
     total = wp.zeros(2, dtype=wp.int64, device=sim.device)
-    sim.solver.update_neighbors(sim.state)
+    sim.solver.update_neighbours(sim.state)
     wp.launch(pairs, dim=sim.state.particle_count,
               inputs=[sim.solver.grid.id, sim.state.position, sim.state.smoothing_length, params.box_length,
                       params.query_radius, params.grid_lower, params.grid_scale], outputs=[total], device=sim.device)
@@ -179,7 +179,7 @@ def floor_per_particle_step(row: dict, ceilings: dict) -> dict:
 def stage_times(sim, repeats=5):
     s, solver, integ = sim.state, sim.solver, sim.integrator
     out = {
-        "grid_build": timed(lambda: solver.update_neighbors(s), repeats),
+        "grid_build": timed(lambda: solver.update_neighbours(s), repeats),
         "density": timed(lambda: solver.compute_density(s), repeats),
         "forces": timed(lambda: solver.compute_forces(s), repeats),
         "time_step": timed(integ._choose_time_step, repeats),

@@ -24,7 +24,7 @@ LAYERS = {
     "warp_sph.analysis": 0, "warp_sph.io": 0, "warp_sph.progress": 0, "warp_sph.interrupts": 0,
     "warp_sph.run_tables": 0,  # the [run], [integrator] and [time] tables, apart from engine and integrator
     # numerical building blocks
-    "warp_sph.space": 1, "warp_sph.smoothing": 1, "warp_sph.neighbors": 1, "warp_sph.physics.terms": 1,
+    "warp_sph.space": 1, "warp_sph.smoothing": 1, "warp_sph.neighbours": 1, "warp_sph.physics.terms": 1,
     "warp_sph.state": 1,  # the state layer: Field declarations and the arrays they lay out
     "warp_sph.analysis.render": 1,  # SPH interpolation onto pixels uses the smoothing kernels
     "warp_sph.input_checks": 1,  # degenerate input: the particles against the smoothing kernel

@@ -15,7 +15,7 @@
 How the estimate is made: every per-particle array is counted from the run's state layout (the one
 translation, physics/spec.py, applied to a small version of the scene: the layout does not depend
 on the particle count), and so is the neighbour grid, whose cell count is scaled from the small
-version (cells ~ 1 / h^d ~ N at a fixed box) and capped as neighbors.MAX_GRID_CELLS caps it. The
+version (cells ~ 1 / h^d ~ N at a fixed box) and capped as neighbours.MAX_GRID_CELLS caps it. The
 host side uses a per-particle bound on what a scene's set-up holds at its peak, measured with
 tracemalloc on every lattice scene (tests/run/test_resources.py keeps the bound above the
 measurement) and the copies a snapshot makes on its way to the file.
@@ -31,7 +31,7 @@ import time as wallclock
 from dataclasses import dataclass, field
 
 from .config import load_config
-from .neighbors import MAX_GRID_CELLS
+from .neighbours import MAX_GRID_CELLS
 from .physics.solver import H_HEADROOM
 from .physics.spec import plan_run
 from .scenes import SCENES, build_scene
@@ -212,7 +212,7 @@ def _field_bytes(kind: str, dimension: int, scalar: int) -> int:
 
 
 def _grid_cells(sample_initial, radius: float, cells_per_radius: int) -> int:
-    """The cell count of the neighbour grid over the sample (NeighborGrid's own rule, no allocation)."""
+    """The cell count of the neighbour grid over the sample (NeighbourGrid's own rule, no allocation)."""
     domain = sample_initial.domain
     cell_target = radius / cells_per_radius
     dims = [1, 1, 1]

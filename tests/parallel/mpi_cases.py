@@ -5,7 +5,7 @@ Each case returns this rank's failures (strings); the harness gathers them, so a
 every rank alike and rank 0 writes {case: [failures]} to OUT.json. Every rank generates the same
 global particle set from a seed and keeps a non-spatial share of it (id mod P), so the reference
 (O(N^2) neighbour pairs, field values by particle_id) is known everywhere without communication.
-The reference pair search is warp_sph.neighbors.brute_force_pairs's, vectorised to integer codes
+The reference pair search is warp_sph.neighbours.brute_force_pairs's, vectorised to integer codes
 (tests/parallel/test_parallel.py checks that the two agree).
 """
 
@@ -82,7 +82,7 @@ def check_ownership(comm, decomposition, owned: dict, truth: dict, failures: lis
 def pair_codes(domain, x: np.ndarray, ids: np.ndarray, radius: float, rows: int | None = None) -> np.ndarray:
     """Codes id_i * 2^31 + id_j of the ordered pairs (i among the first `rows` points, j any, ids
     different) closer than `radius` by the minimum image: the O(N^2) search of
-    warp_sph.neighbors.brute_force_pairs, as integers (one occurrence per pair found)."""
+    warp_sph.neighbours.brute_force_pairs, as integers (one occurrence per pair found)."""
     x = np.asarray(x, dtype=np.float64).reshape(len(ids), domain.dimension)
     rows = len(ids) if rows is None else rows
     d = domain.displacement_numpy(x[:rows, None, :], x[None, :, :])

@@ -137,10 +137,10 @@ def test_pvtp_lists_pieces_and_vtk_reads_every_particle(tmp_path):
 
 def test_mpi_cases_reference_pairs_equal_the_package_brute_force():
     """tests/parallel/mpi_cases.py checks halos against integer pair codes; they are exactly
-    warp_sph.neighbors.brute_force_pairs on a periodic and an open box."""
+    warp_sph.neighbours.brute_force_pairs on a periodic and an open box."""
     from mpi_cases import reference_pairs
 
-    from warp_sph.neighbors import brute_force_pairs
+    from warp_sph.neighbours import brute_force_pairs
 
     rng = np.random.default_rng(9)
     for periodic in ((True, False), (False, False)):

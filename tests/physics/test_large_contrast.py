@@ -7,7 +7,7 @@ import pytest
 
 from conftest import CONFIGS
 from warp_sph import Simulation
-from warp_sph.neighbors import cells_for_h_range
+from warp_sph.neighbours import cells_for_h_range
 
 CONTACT = [
     "scene.left={density = 100.0, velocity = 0.0, pressure = 1.0}",

@@ -11,7 +11,7 @@ are never sent to their own rank, and each (j, q) pair is sent once.
 Periodic boxes need no image copies: every rank's neighbour grid covers the whole periodic box and
 the sweeps use the minimum-image displacement (warp_sph.space), exactly as in one process, so a
 ghost keeps its wrapped position and the grid's periodic cell tiling finds it across the face
-(warp_sph.neighbors). Consequently a rank never needs a ghost of its own particle, even when its
+(warp_sph.neighbours). Consequently a rank never needs a ghost of its own particle, even when its
 domain wraps around the box.
 
 Radius: the largest distance at which a sweep reads a neighbour: support x the largest h the sweeps

@@ -27,7 +27,7 @@ import functools
 
 import warp as wp
 
-from ..neighbors import grid_point_function
+from ..neighbours import grid_point_function
 from ..precision import scalar_type, vector_type
 from ..smoothing import get_smoothing_kernel
 from ..space import space_functions

@@ -13,7 +13,7 @@ gives eta, the tolerance and the iteration count.
 
 Large contrasts of h (a 1000:1 contact has h_sparse / h_dense = 1000 in 1D) make two things
 expensive that are cheap at one h: cells sized for the largest h hold thousands of particles of the
-smallest (the solver then chooses narrower cells from the h histogram, neighbors.py
+smallest (the solver then chooses narrower cells from the h histogram, neighbours.py
 `cells_for_h_range`), and the force sweep's query radius must reach every j whose kernel reaches i,
 so one global radius (the largest h) scans thousands of candidates for each dense particle. The
 reach sweep gives each particle its own: neighbour_h_i = max(h_i, max_j {h_j : |r_ij| < support h_j}),

@@ -15,7 +15,7 @@ import numpy as np
 
 import warp as wp
 
-from ..neighbors import NeighborGrid, cells_for_h_range
+from ..neighbours import NeighbourGrid, cells_for_h_range
 from ..precision import scalar_type
 from ..smoothing import get_smoothing_kernel
 from ..initial_conditions import Domain
@@ -100,7 +100,7 @@ class HydroSolver:
     def _resize_grid(self, h_cap: float):
         if self.spec.adaptive_h:
             h_cap = min(h_cap, self.h_limit)
-        self.grid = NeighborGrid(self.domain, self.smoothing.support * h_cap, self.spec.precision,
+        self.grid = NeighbourGrid(self.domain, self.smoothing.support * h_cap, self.spec.precision,
                                  self.capacity, self.device, self.cells_per_radius)
         s = self.scalar
         core = self.params.core
@@ -115,7 +115,7 @@ class HydroSolver:
         self.h_cap = h_cap
         self.grid_generation += 1
 
-    def update_neighbors(self, state: ParticleState):
+    def update_neighbours(self, state: ParticleState):
         if state.capacity > self.capacity:  # the state grew (more ghosts): so must the grid's tables
             self.capacity = state.capacity
             self._resize_grid(self.h_cap)
@@ -156,7 +156,7 @@ class HydroSolver:
         if self.halo is not None:
             self.halo.begin(state)
         self.before_sweep("density", state)
-        self.update_neighbors(state)
+        self.update_neighbours(state)
         self.compute_density(state)
         if self._reach is not None and self.params.core.local_reach:
             self._launch(self._reach, state)
@@ -197,7 +197,7 @@ class HydroSolver:
         return False
 
     def _cells_for(self, state: ParticleState, h_cap: float) -> float:
-        """Cells per radius for the current h distribution (neighbors.py: cells_for_h_range)."""
+        """Cells per radius for the current h distribution (neighbours.py: cells_for_h_range)."""
         self._h_counts.zero_()
         wp.launch(_h_histogram_kernel(self.spec.precision), dim=state.particle_count,
                   inputs=[state.smoothing_length, h_cap], outputs=[self._h_counts], device=self.device)
@@ -215,7 +215,7 @@ class HydroSolver:
         Uses the grid built from the current positions; rebuilds it afterwards so that point ids are
         again (nearly) the identity. `scratch` maps dtype -> a spare array, reused between sorts.
         """
-        self.update_neighbors(state)
+        self.update_neighbours(state)
         for name in state.layout.persistent_names:
             array = getattr(state, name)
             spare = scratch.get(array.dtype)
@@ -228,7 +228,7 @@ class HydroSolver:
             )
             # Copy back rather than swap, so array addresses stay fixed (CUDA graph capture).
             wp.copy(array, spare)
-        self.update_neighbors(state)
+        self.update_neighbours(state)
 
 
 @functools.cache

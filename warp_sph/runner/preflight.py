@@ -15,7 +15,7 @@ from .. import checkpoint as ckpt
 from ..config import Config
 from ..initial_conditions import InitialConditionsError
 from ..input_checks import check_initial_conditions, check_neighbours, explain_build_error
-from ..neighbors import GridTooLargeError
+from ..neighbours import GridTooLargeError
 from ..scenes import build_scene
 from ..schema import ConfigError
 from ..simulation import NonFiniteStateError, Simulation

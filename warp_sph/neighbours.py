@@ -77,7 +77,7 @@ class GridTooLargeError(ValueError):
     """The interaction radius is so small against a periodic box that the cells would not fit."""
 
 
-class NeighborGrid:
+class NeighbourGrid:
     """Owns the HashGrid (keep the Python object alive while kernels use its id)."""
 
     def __init__(self, domain: Domain, radius: float, precision: str, capacity: int, device,

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import warp as wp
 
-from warp_sph.neighbors import NeighborGrid, brute_force_pairs, grid_point_function
+from warp_sph.neighbours import NeighbourGrid, brute_force_pairs, grid_point_function
 from warp_sph.precision import grid_vector_type, scalar_type, vector_type
 from warp_sph.simulation import Simulation
 from warp_sph.smoothing import get_smoothing_kernel
@@ -49,7 +49,7 @@ def _pair_kernel(dimension, periodic):
 
 def _grid_pairs(domain, positions, radius, device, cells_per_radius=1):
     n = len(positions)
-    grid = NeighborGrid(domain, radius, PRECISION, n, device, cells_per_radius)
+    grid = NeighbourGrid(domain, radius, PRECISION, n, device, cells_per_radius)
     vec = vector_type(domain.dimension, PRECISION)
     x = wp.array(positions, dtype=vec, device=device)
     grid.build(x)
@@ -175,7 +175,7 @@ def test_periodic_box_shorter_than_two_interaction_radii_is_rejected(device):
             periodic=(True, True), precision="float64", device=device,
         )
     with pytest.raises(ValueError, match="axis 0"):
-        NeighborGrid(Domain((0.0,), (0.3,), (True,)), 0.16, PRECISION, n, device)
+        NeighbourGrid(Domain((0.0,), (0.3,), (True,)), 0.16, PRECISION, n, device)
     # an open axis of the same length is fine, and so is a periodic one just long enough
-    NeighborGrid(Domain((0.0, 0.0), (1.0, 0.3), (True, False)), 0.16, PRECISION, n, device)
-    NeighborGrid(Domain((0.0,), (0.33,), (True,)), 0.16, PRECISION, n, device)
+    NeighbourGrid(Domain((0.0, 0.0), (1.0, 0.3), (True, False)), 0.16, PRECISION, n, device)
+    NeighbourGrid(Domain((0.0,), (0.33,), (True,)), 0.16, PRECISION, n, device)
