@@ -7,7 +7,7 @@
 set -u
 export PYTHONUNBUFFERED=1
 OUT=${OUT:-runs/device}
-mkdir -p "$OUT/profile"
+mkdir -p "$OUT/profile" "$OUT/profile_cells2"
 LOG="$OUT/device.log"
 SITE=${SITE:-/tmp/site}
 bash benchmarks/install_device_wheels.sh "$SITE" "$LOG"
@@ -15,6 +15,11 @@ nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv >> "$LOG" 2
 PYTHONPATH=$SITE:$PWD timeout "${LIMIT_PROFILE:-330}" python3 benchmarks/profile_step.py --sizes "${SIZES:-1e5,1e6}" \
   --steps "${STEPS:-32}" --budget-s "${BUDGET:-270}" --out "$OUT/profile" > "$OUT/profile.log" 2>&1 \
   || echo "profile stopped with status $?" >> "$LOG"
+# The scenes again with 2 grid cells per interaction radius (run.grid_cells_per_radius), same sizes.
+PYTHONPATH=$SITE:$PWD timeout "${LIMIT_CELLS:-150}" python3 benchmarks/profile_step.py --sizes "${CELL_SIZES:-1e6}" \
+  --cases "${CELL_CASES:-sedov_3d,kelvin_helmholtz,evrard_tree}" --steps "${STEPS:-32}" --budget-s "${CELL_BUDGET:-110}" \
+  --set run.grid_cells_per_radius=2 --out "$OUT/profile_cells2" > "$OUT/profile_cells2.log" 2>&1 \
+  || echo "profile (2 cells) stopped with status $?" >> "$LOG"
 for tree in baseline new; do
   if [ "$tree" = baseline ]; then root=$PWD/.baseline; else root=$PWD; fi
   [ -d "$root/warp_sph" ] || continue
@@ -24,4 +29,6 @@ for tree in baseline new; do
 done
 cat "$LOG"
 grep -E '^\| (warp_sph|code)' "$OUT"/throughput_*.log
-sed -n '/^## step profile/,$p' "$OUT/profile.log" | grep -E '^\||^#' | head -80
+for log in profile profile_cells2; do
+  echo "== $log"; grep -E '^\| (case|[a-z_0-9]+ \| [0-9]+ \| float)' "$OUT/$log.log" | head -40
+done
