@@ -189,8 +189,9 @@ class Simulation(Engine):
         return self._dt
 
     def field_names(self) -> list[str]:
-        """The names get() accepts in this run: the allocated state arrays and internal_energy."""
-        return list(self.layout.field_names) + ["internal_energy"]
+        """The names get() accepts in this run: every allocated state array (also those checkpoints
+        leave out, such as gravity_potential) and internal_energy."""
+        return [f.name for f in self.layout.fields] + ["internal_energy"]
 
     def get(self, name: str, order: str = "id") -> np.ndarray:
         """A field as numpy; order="id" sorts by particle_id (stable across reordering), "memory" as stored.
