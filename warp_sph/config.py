@@ -25,6 +25,7 @@ from pydantic import Field, PrivateAttr
 
 from .physics.conductivity import ConductivityConfig
 from .physics.eos import EosConfig
+from .physics.formulation import FORMULATION_DOC, FORMULATIONS
 from .physics.gravity import GravityConfig
 from .physics.viscosity import ViscosityConfig
 from .run_tables import IntegratorConfig, RunConfig, RunTimeConfig, TimeConfig
@@ -87,6 +88,7 @@ class PhysicsConfig(Table):
         None, "artificial conductivity at contact discontinuities (Price 2008); presence enables it")
     gravity: GravityConfig | None = option(
         None, "gravity: external field and/or self-gravity; the table's presence enables it")
+    formulation: str = option("density_entropy", FORMULATION_DOC, choices=FORMULATIONS)
 
 
 class Tables(Table):

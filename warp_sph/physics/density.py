@@ -34,6 +34,7 @@ from ..space import space_functions
 from .conductivity import conductivity_functions
 from .gradient import integral_gradient_functions
 from .eos import eos_functions
+from .formulation import pressure_entropy_functions
 from .smoothing_length import AT_CAP, UNCONVERGED, eta_power_function
 from .viscosity import cullen_dehnen_functions, reconstruction_functions, viscosity_functions
 from .spec import PhysicsSpec, physics_parameters_type, sweep_arrays_type
@@ -73,6 +74,9 @@ def density_kernel(spec: PhysicsSpec):
     eta_power = eta_power_function(spec.dimension, spec.precision)
     integral = spec.integral_gradient
     ia = integral_gradient_functions(spec.dimension, spec.precision)
+    # Pressure-entropy (formulation.py): y = sum_j m_j A_j^(1/gamma) W smoothed, h from the number density.
+    pe = spec.pressure_entropy
+    pe_weight = pressure_entropy_functions(spec.precision)[0] if pe else None
 
     @wp.func
     def curl_term(v: vec, d: vec):
@@ -103,6 +107,8 @@ def density_kernel(spec: PhysicsSpec):
             grad_h = fields.adaptive_h
         if wp.static(spec.integral_gradient):
             ia_arrays = fields.integral_gradient
+        if wp.static(pe):
+            form = fields.formulation
         if i >= params.core.owned_count:
             return  # a ghost: its owner computes it
         x_i = core.position[i]
@@ -121,6 +127,10 @@ def density_kernel(spec: PhysicsSpec):
         p_i = grid_point(x_i, params.core.grid_lower, params.core.grid_scale)
         h = scalar(core.smoothing_length[i])
         rho = scalar(0.0)
+        y_sum = scalar(0.0)
+        dy_dh = scalar(0.0)
+        count = scalar(0.0)
+        dcount_dh = scalar(0.0)
         if wp.static(adaptive):
             m_i = core.mass[i]
             h = wp.min(h, params.core.h_max)
@@ -132,6 +142,11 @@ def density_kernel(spec: PhysicsSpec):
             for iteration in range(params.adaptive_h.max_iterations):
                 rho = zero
                 drho_dh = zero
+                if wp.static(pe):
+                    y_sum = zero
+                    dy_dh = zero
+                    count = zero
+                    dcount_dh = zero
                 div_sum = zero
                 curl_sum = grad3(zero, zero, zero)
                 if wp.static(corrected):
@@ -151,6 +166,12 @@ def density_kernel(spec: PhysicsSpec):
                         dw = kernel_derivative(r, h)
                         rho += core.mass[j] * w
                         drho_dh -= core.mass[j] * (dim * w + r * dw) / h
+                        if wp.static(pe):
+                            x_j = core.mass[j] * pe_weight(core.entropy[j], params.core.gamma)
+                            y_sum += x_j * w
+                            dy_dh -= x_j * (dim * w + r * dw) / h
+                            count += w
+                            dcount_dh -= (dim * w + r * dw) / h
                         if wp.static(integral):
                             tau_sum += ia.moment(d, core.mass[j] * w)
                         if wp.static(gradients):
@@ -166,8 +187,17 @@ def density_kernel(spec: PhysicsSpec):
                                 dv_sum += wp.outer(core.velocity[j] - v_i, grad_w)
                                 if wp.static(cullen_dehnen):
                                     da_sum += wp.outer(visc.previous_acceleration[j] - a_i, grad_w)
-                target = m_i * eta_power(params.adaptive_h.eta / h)
-                mismatch = rho - target
+                # The h constraint: rho(h) = m_i (eta / h)^d; with pressure-entropy the number density's
+                # n(h) = (eta / h)^d (Hopkins 2013), the same for equal masses.
+                psi = rho
+                dpsi_dh = drho_dh
+                m_target = m_i
+                if wp.static(pe):
+                    psi = count
+                    dpsi_dh = dcount_dh
+                    m_target = one
+                target = m_target * eta_power(params.adaptive_h.eta / h)
+                mismatch = psi - target
                 if wp.abs(mismatch) <= params.adaptive_h.tolerance * target:
                     converged = True
                     break
@@ -177,7 +207,7 @@ def density_kernel(spec: PhysicsSpec):
                 else:
                     h_lo = h
                 if iteration + 1 < params.adaptive_h.max_iterations:
-                    slope = drho_dh + dim * target / h
+                    slope = dpsi_dh + dim * target / h
                     h_next = h - mismatch / slope
                     if not (h_next > h_lo and h_next < h_hi):
                         h_next = half * (h_lo + h_hi)
@@ -189,11 +219,21 @@ def density_kernel(spec: PhysicsSpec):
                     wp.atomic_add(h_status, UNCONVERGED, 1)
             core.smoothing_length[i] = h
             grad_h.neighbour_h[i] = h  # the reach sweep raises it to the largest h_j that reaches i
-            om = one + h / (dim * rho) * drho_dh
-            if not converged and h >= params.core.h_max * scalar(0.999):
+            om = one
+            if wp.static(pe):
+                om = one + h / (dim * count) * dcount_dh
+            if wp.static(not pe):
+                om = one + h / (dim * rho) * drho_dh
+            pinned = not converged and h >= params.core.h_max * scalar(0.999)
+            if pinned:
                 # h is pinned at the cap and no longer a function of rho: no grad-h term.
                 om = one
             grad_h.omega[i] = wp.max(om, scalar(0.1))
+            if wp.static(pe):
+                g_term = h * dy_dh / (dim * count * wp.max(om, scalar(0.1)))
+                if pinned:
+                    g_term = zero
+                form.pressure_grad_h[i] = g_term
         else:
             reach = support * h
             reach2 = reach * reach
@@ -206,6 +246,8 @@ def density_kernel(spec: PhysicsSpec):
                     r = wp.sqrt(r2)
                     w = kernel_value(r, h)
                     rho += core.mass[j] * w
+                    if wp.static(pe):
+                        y_sum += core.mass[j] * pe_weight(core.entropy[j], params.core.gamma) * w
                     if wp.static(integral):
                         tau_sum += ia.moment(d, core.mass[j] * w)
                     if wp.static(gradients):
@@ -227,11 +269,20 @@ def density_kernel(spec: PhysicsSpec):
         if wp.static(integral):
             ia_arrays.gradient_matrix[i] = ia.store(tau_sum, rho, h)
         p = eos_pressure(core.entropy[i], rho, params.core.gamma)
-        core.density[i] = rho
+        # The state's density: the mass sum, or with pressure-entropy the formulation's y / A^(1/gamma).
+        rho_state = rho
+        if wp.static(pe):
+            weight_i = pe_weight(core.entropy[i], params.core.gamma)
+            form.entropy_weight[i] = weight_i
+            p = wp.pow(y_sum, params.core.gamma)
+            rho_state = y_sum / weight_i
+            if wp.static(not adaptive):
+                form.pressure_grad_h[i] = zero  # a fixed h: f_ij = 1
+        core.density[i] = rho_state
         core.pressure[i] = p
         if wp.static(conductivity):
-            cond.specific_energy[i] = specific_energy_of(p, rho, params.core.gamma)
-        c = eos_sound_speed(p, rho, params.core.gamma)
+            cond.specific_energy[i] = specific_energy_of(p, rho_state, params.core.gamma)
+        c = eos_sound_speed(p, rho_state, params.core.gamma)
         core.sound_speed[i] = c
         if wp.static(corrected):
             grad_v = cd.gradient(c_sum, dv_sum, rho)

@@ -35,6 +35,7 @@ from ..precision import scalar_type, tensor_type, vector_type
 from ..smoothing import get_smoothing_kernel
 from ..space import space_functions
 from .conductivity import conductivity_functions, switch_functions
+from .formulation import pressure_entropy_functions
 from .gradient import integral_gradient_functions
 from .spec import PhysicsSpec, physics_parameters_type, sweep_arrays_type
 from .viscosity import reconstruction_functions, viscosity_functions
@@ -77,6 +78,11 @@ def force_kernel(spec: PhysicsSpec):
     inverse_dim = scalar(1.0 / spec.dimension)
     integral = spec.integral_gradient
     ia = integral_gradient_functions(spec.dimension, spec.precision)
+    # Pressure-entropy (formulation.py): Hopkins' pair factors with their own grad-h terms G_i instead
+    # of 1 / Omega_i, and the energy-exact conversion of the heating into dA/dt.
+    pe = spec.pressure_entropy
+    pe_factor = pressure_entropy_functions(spec.precision)[1] if pe else None
+    grad_h_omega = adaptive and not pe
 
     @wp.kernel(module="unique", enable_backward=False)
     def compute_forces(
@@ -94,6 +100,8 @@ def force_kernel(spec: PhysicsSpec):
             grad_h = fields.adaptive_h
         if wp.static(spec.integral_gradient):
             ia_arrays = fields.integral_gradient
+        if wp.static(pe):
+            form = fields.formulation
         if i >= params.core.owned_count:
             return  # a ghost: its owner computes it
         x_i = core.position[i]
@@ -104,8 +112,19 @@ def force_kernel(spec: PhysicsSpec):
         p_over_rho2_i = core.pressure[i] / (rho_i * rho_i)
         # The IA pairs take P / rho^2 without the grad-h factor (gradient.py).
         p_over_rho2_ia_i = p_over_rho2_i
-        if wp.static(adaptive):
+        if wp.static(grad_h_omega):
             p_over_rho2_i = p_over_rho2_i / grad_h.omega[i]
+        a_i = one
+        g_i = zero
+        m_i = one
+        energy_weight = zero
+        if wp.static(pe):
+            a_i = form.entropy_weight[i]
+            g_i = form.pressure_grad_h[i]
+            m_i = core.mass[i]
+            # dE/dA_i's sum over k (formulation.py): here its k = i term, x_i y_i^(gamma-2) W(0, h_i).
+            if wp.static(entropy_changes):
+                energy_weight = m_i * p_over_rho2_i / a_i * kernel_value(zero, h_i)
         accel = vec()
         ia_matrix_i = tensor()
         if wp.static(integral):
@@ -165,9 +184,16 @@ def force_kernel(spec: PhysicsSpec):
                     w = wp.dot(v_i - core.velocity[j], unit)
                     p_over_rho2_j = core.pressure[j] / (rho_j * rho_j)
                     p_over_rho2_ia_j = p_over_rho2_j
-                    if wp.static(adaptive):
+                    if wp.static(grad_h_omega):
                         p_over_rho2_j = p_over_rho2_j / grad_h.omega[j]
                     scale = p_over_rho2_i * dw_i + p_over_rho2_j * dw_j
+                    if wp.static(pe):
+                        a_j = form.entropy_weight[j]
+                        scale = (pe_factor(a_i, a_j, g_i, m_j) * p_over_rho2_i * dw_i
+                                 + pe_factor(a_j, a_i, form.pressure_grad_h[j], m_i) * p_over_rho2_j * dw_j)
+                        if wp.static(entropy_changes):
+                            w_j = kernel_value(r, h_j)
+                            energy_weight += m_j * p_over_rho2_j / a_j * w_j
                     if wp.static(integral):
                         ia_matrix_j = ia_arrays.gradient_matrix[j]
                         if ia.usable(ia_matrix_i) and ia.usable(ia_matrix_j):
@@ -230,7 +256,12 @@ def force_kernel(spec: PhysicsSpec):
             rate = half * heating + conduction
             if wp.static(integral):
                 rate += compression_excess
-            core.entropy_rate[i] = (gamma - one) / wp.pow(rho_i, gamma - one) * rate
+            if wp.static(pe):
+                # dA_i/dt = m_i du_i/dt / (dE/dA_i): the heating adds exactly m_i du_i/dt to the energy.
+                thermal = core.pressure[i] / ((gamma - one) * a_i * rho_i)
+                core.entropy_rate[i] = gamma * core.entropy[i] / a_i * rate / (thermal + energy_weight)
+            if wp.static(not pe):
+                core.entropy_rate[i] = (gamma - one) / wp.pow(rho_i, gamma - one) * rate
         if wp.static(time_dependent and not cullen_dehnen):
             visc.alpha_rate[i] = viscosity.alpha_rate(params.viscosity, visc.velocity_divergence[i], alpha_i, f_i, c_i,
                                                       h_i)

@@ -13,6 +13,7 @@ key, fields, parameters, wp.funcs, see terms.py), listing it in TERMS and callin
 a sweep.
 """
 
+import dataclasses
 import functools
 from dataclasses import dataclass
 
@@ -20,15 +21,16 @@ import numpy as np
 import warp as wp
 
 from ..precision import grid_vector_type, scalar_type, vector_type
-from ..state import CORE_FIELDS, ENTROPY_RATE, FROZEN, StateLayout, arrays_struct, start_copy
-from . import conductivity, gradient, smoothing_length, viscosity
+from ..state import CORE_FIELDS, ENTROPY_RATE, FROZEN, SWEEPS, StateLayout, arrays_struct, start_copy
+from . import conductivity, formulation, gradient, smoothing_length, viscosity
 from .gravity import shared as gravity
 from .gravity.shared import GravitySpec
+from ..schema import ConfigError
 from .terms import struct_value, table_of
 from .conductivity import ConductivitySpec
 from .viscosity import ViscositySpec
 
-TERMS = (smoothing_length.TERM, gradient.TERM, conductivity.TERM, viscosity.TERM, gravity.TERM)
+TERMS = (smoothing_length.TERM, gradient.TERM, conductivity.TERM, viscosity.TERM, gravity.TERM, formulation.TERM)
 """Every optional term, in the order of their fields in the state (and in checkpoints)."""
 
 CORE_LABELS = ["density_summation", "entropy_eos", "pressure_force", "cfl_signal_velocity"]
@@ -57,6 +59,8 @@ class PhysicsSpec:
     """viscosity.TERM: model and switch, or None."""
     gravity: GravitySpec | None = None
     """gravity.TERM: external field, self-gravity, softening, method; a gravity sweep follows the forces."""
+    formulation: str | None = None
+    """formulation.TERM: "pressure_entropy" (Hopkins 2013), or None for the density-entropy default."""
 
     def __post_init__(self):
         if len(self.periodic) != self.dimension:
@@ -64,6 +68,11 @@ class PhysicsSpec:
 
     def enabled(self, term) -> bool:
         return bool(getattr(self, term.name))
+
+    @property
+    def pressure_entropy(self) -> bool:
+        """The pressure-entropy formulation (formulation.py): the sweeps smooth P^(1/gamma)."""
+        return self.formulation == "pressure_entropy"
 
     @property
     def entropy_changes(self) -> bool:
@@ -118,6 +127,9 @@ def plan_run(config, initial) -> RunPlan:
         if key:
             term.check(table, initial)
         keys[term.name] = key
+    if keys["formulation"] and keys["integral_gradient"]:
+        raise ConfigError("physics.formulation", keys["formulation"],
+                          'is not combined with smoothing.gradient = "integral"; set smoothing.gradient = "kernel"')
     h = initial.smoothing_lengths
     spec = PhysicsSpec(
         dimension=initial.domain.dimension,
@@ -138,10 +150,19 @@ def plan_run(config, initial) -> RunPlan:
         key = getattr(spec, term.name)
         if key:
             fields += [f for f in term.fields if f.when(key)]
+            for name, sweep in term.reads_of_neighbours:
+                fields = [_read_of_neighbours(f, sweep) if f.name == name else f for f in fields]
     if scheme == "rk2":
         fields += [start_copy(f) for f in list(fields) if f.rk2_start]
     layout = StateLayout(spec.dimension, spec.precision, tuple(fields), declared_fields())
     return RunPlan(spec, layout, scheme, config)
+
+
+def _read_of_neighbours(field, sweep: str):
+    """`field` declared as read of neighbours from `sweep` on (or from its own earlier sweep)."""
+    if field.neighbours is not None and SWEEPS.index(field.neighbours) <= SWEEPS.index(sweep):
+        return field
+    return dataclasses.replace(field, neighbours=sweep)
 
 
 @functools.cache

@@ -15,6 +15,7 @@ table (a schema.Table), its `wp.func`s, and one `Term` that tells the translatio
   table's annotation (float: the run's scalar, int: int32, a tuple of floats: a d-vector).
 - `labels(key)`: the names `warp-sph check` and metadata.json list as compiled.
 - `check(table, initial)`: the constraints that need the particles (dimension, periodic axes).
+- `reads_of_neighbours`: core fields its code reads of neighbours j (the core reads them of i only).
 
 The sweeps (density.py, forces.py) read `spec.<name>` under `wp.static`, so code of a term that is
 off is never generated, and `params.<name>.<parameter>` at run time.
@@ -55,6 +56,11 @@ class Term:
     """Raise ConfigError if the table does not fit the particles (called only when the term is on)."""
     changes_entropy: bool = False
     """It adds to dA/dt (the entropy rate is allocated and integrated when it is on)."""
+    reads_of_neighbours: tuple[tuple[str, str], ...] = ()
+    """(core field, sweep): core fields that the term's code reads of neighbours j although the core
+    reads them of particle i only (the pressure-entropy weights read A_j in the density sweep). In the
+    term's runs the translation declares them `neighbours=<sweep>`, so that on several processes the
+    ghosts' copies are refreshed before that sweep; other runs exchange nothing more."""
 
     def __post_init__(self):
         if self.parameters and self.table_type is None:

@@ -17,10 +17,10 @@ from pydantic import create_model
 
 from ..initial_conditions import Scene
 from . import evrard, gresho, hydrostatic_atmosphere, kelvin_helmholtz, noh, particles_file, polytrope
-from . import rayleigh_taylor, riemann_1d, sedov
+from . import rayleigh_taylor, riemann_1d, sedov, square_contact
 
 SCENE_MODULES = (riemann_1d, kelvin_helmholtz, sedov, gresho, noh, hydrostatic_atmosphere, rayleigh_taylor, evrard,
-                 polytrope, particles_file)
+                 polytrope, square_contact, particles_file)
 
 
 @dataclass(frozen=True)
