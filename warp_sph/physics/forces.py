@@ -115,12 +115,12 @@ def force_kernel(spec: PhysicsSpec):
         if wp.static(grad_h_omega):
             p_over_rho2_i = p_over_rho2_i / grad_h.omega[i]
         a_i = one
-        g_i = zero
+        grad_h_i = zero
         m_i = one
         energy_weight = zero
         if wp.static(pe):
             a_i = form.entropy_weight[i]
-            g_i = form.pressure_grad_h[i]
+            grad_h_i = form.pressure_grad_h[i]
             m_i = core.mass[i]
             # dE/dA_i's sum over k (formulation.py): here its k = i term, x_i y_i^(gamma-2) W(0, h_i).
             if wp.static(entropy_changes):
@@ -189,7 +189,7 @@ def force_kernel(spec: PhysicsSpec):
                     scale = p_over_rho2_i * dw_i + p_over_rho2_j * dw_j
                     if wp.static(pe):
                         a_j = form.entropy_weight[j]
-                        scale = (pe_factor(a_i, a_j, g_i, m_j) * p_over_rho2_i * dw_i
+                        scale = (pe_factor(a_i, a_j, grad_h_i, m_j) * p_over_rho2_i * dw_i
                                  + pe_factor(a_j, a_i, form.pressure_grad_h[j], m_i) * p_over_rho2_j * dw_j)
                         if wp.static(entropy_changes):
                             w_j = kernel_value(r, h_j)

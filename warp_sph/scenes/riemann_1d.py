@@ -1,6 +1,10 @@
 """1D Riemann problem (Sod 1978; Toro 2009, ch. 4): two uniform states meeting at x0.
 
-Particles have equal masses m = rho_L / resolution, so the right state's spacing is m / rho_R.
+`lattice = "equal_mass"` (the default): particles have equal masses m = rho_L / resolution, so the
+right state's spacing is m / rho_R (a 1000:1 contact at resolution 400 leaves the right state 0.4
+particles per unit length). `lattice = "equal_spacing"`: both states have the spacing 1 / resolution
+and masses m = rho dx of their side (a contact of any contrast is resolved alike on both sides; the
+pressure-entropy formulation, physics/formulation.py, keeps such a contact free of a pressure blip).
 Boundaries: open. Live particles fill `domain` extended on each side by (|u| + c) t_end of that
 side's state, the farthest a signal from the ends can travel by t_end, so that what the ends do never
 reaches the domain (this matters for streaming states such as Toro's test 5, where the gas upstream
@@ -29,6 +33,9 @@ resolution 20, 30, 40 (the error does not fall: h spans the right state), then f
 state spans 2.5 h."""
 
 
+LATTICES = ("equal_mass", "equal_spacing")
+
+
 class FluidState(Table):
     density: float = option(REQUIRED, "mass density", unit="mass/length", check=positive)
     velocity: float = option(0.0, "x velocity", unit="length/time")
@@ -39,7 +46,11 @@ class SceneConfig(Table):
     left: FluidState = option(REQUIRED, "state for x < x0")
     right: FluidState = option(REQUIRED, "state for x > x0")
     x0: float = option(0.5, "initial discontinuity", unit="length")
-    resolution: int = option(400, "particles per unit length in the left state", unit="1/length", check=positive)
+    resolution: int = option(400, "particles per unit length in the left state (both states with equal_spacing)",
+                             unit="1/length", check=positive)
+    lattice: str = option("equal_mass", "equal_mass: one mass rho_L / resolution, the right spacing follows from its "
+                          "density; equal_spacing: the spacing 1 / resolution on both sides, masses rho dx",
+                          choices=LATTICES)
     domain: tuple[float, float] = option((0.0, 1.0), "[x_min, x_max] of the live particles", unit="length",
                                          check=increasing)
 
@@ -52,9 +63,13 @@ def _layout(config):
     if not x_min < s.x0 < x_max:
         raise ConfigError("scene.x0", s.x0, f"must lie inside scene.domain ({x_min}, {x_max})")
     gamma = config.eos.gamma
-    mass = s.left.density / s.resolution
-    spacing_left = mass / s.left.density
-    spacing_right = mass / s.right.density
+    if s.lattice == "equal_spacing":
+        spacing_left = spacing_right = 1.0 / s.resolution
+        mass_left, mass_right = s.left.density * spacing_left, s.right.density * spacing_right
+    else:
+        mass_left = mass_right = s.left.density / s.resolution
+        spacing_left = mass_left / s.left.density
+        spacing_right = mass_right / s.right.density
     kernel = get_smoothing_kernel(config.smoothing.kernel)
     # The buffer must hold a full neighbourhood for any h the smoothing table can produce.
     h_guess = config.smoothing.h or config.smoothing.eta * max(spacing_left, spacing_right)
@@ -67,9 +82,17 @@ def _layout(config):
     live_lower, live_upper = x_min - min(reach_left, 2 * length), x_max + min(reach_right, 2 * length)
     count_left = int(np.floor((s.x0 - live_lower + buffer) / spacing_left))
     count_right = int(np.floor((live_upper - s.x0 + buffer) / spacing_right))
-    return {"mass": mass, "spacing_left": spacing_left, "spacing_right": spacing_right, "kernel": kernel,
+    return {"mass_left": mass_left, "mass_right": mass_right, "spacing_left": spacing_left,
+            "spacing_right": spacing_right, "kernel": kernel,
             "live_lower": live_lower, "live_upper": live_upper, "count_left": count_left,
             "count_right": count_right}
+
+
+def _spacings(s) -> tuple[float, float]:
+    """The left and right lattice spacings of scene table `s` (as check_resolution estimates them)."""
+    if s.lattice == "equal_spacing":
+        return 1.0 / s.resolution, 1.0 / s.resolution
+    return 1.0 / s.resolution, s.left.density / (s.resolution * s.right.density)
 
 
 def particle_count(config) -> int:
@@ -84,7 +107,7 @@ def check_resolution(config) -> None:
     s = config.scene
     x_min, x_max = s.domain
     sm = config.smoothing
-    spacings = {"left": 1.0 / s.resolution, "right": s.left.density / (s.resolution * s.right.density)}
+    spacings = dict(zip(("left", "right"), _spacings(s)))
     extents = {"left": s.x0 - x_min, "right": x_max - s.x0}
     too_low = []
     for side in ("left", "right"):
@@ -117,7 +140,7 @@ def build(config) -> Scene:
     x_min, x_max = s.domain
     gamma = config.eos.gamma
     layout = _layout(config)
-    mass, spacing_left, spacing_right = layout["mass"], layout["spacing_left"], layout["spacing_right"]
+    spacing_left, spacing_right = layout["spacing_left"], layout["spacing_right"]
     kernel = layout["kernel"]
     live_lower, live_upper = layout["live_lower"], layout["live_upper"]
     count_left, count_right = layout["count_left"], layout["count_right"]
@@ -128,7 +151,7 @@ def build(config) -> Scene:
     density = np.where(is_left, s.left.density, s.right.density)
     pressure = np.where(is_left, s.left.pressure, s.right.pressure)
     velocity = np.where(is_left, s.left.velocity, s.right.velocity)
-    masses = np.full(len(x), mass)
+    masses = np.where(is_left, layout["mass_left"], layout["mass_right"])
     h = smoothing_lengths(config.smoothing, masses, density, 1)
     frozen = (x < live_lower) | (x > live_upper)
     # The grid box covers the buffers plus room for them to drift during the run.
