@@ -35,15 +35,18 @@ def declared_fields():
 
 def test_every_field_a_sweep_reads_of_a_neighbour_declares_it():
     """A sweep reads neighbour j's values as `name[j]`; on several processes a ghost's copy is only
-    current if the field says which sweep first reads it (Field.neighbours), at or before that sweep."""
+    current if the field says which sweep first reads it (Field.neighbours), at or before that sweep,
+    or the term whose code reads it declares it (Term.reads_of_neighbours: a core field read of j
+    only by that term, e.g. the pressure-entropy weights' A_j)."""
     fields = declared_fields()
+    by_terms = {name: sweep for term in TERMS for name, sweep in term.reads_of_neighbours}
     seen = set()
     for sweep, path in SWEEP_SOURCES.items():
         for name in sorted(set(re.findall(r"\b(\w+)\[j\]", path.read_text()))):
             if name not in fields:
                 continue
             seen.add(name)
-            first = fields[name].neighbours
+            first = fields[name].neighbours or by_terms.get(name)
             assert first is not None, f"{path.name} reads {name}[j] but the field does not declare `neighbours`"
             assert SWEEPS.index(first) <= SWEEPS.index(sweep), (name, first, sweep)
     # The scan finds the reads it must (it could otherwise pass by finding nothing).
@@ -51,6 +54,19 @@ def test_every_field_a_sweep_reads_of_a_neighbour_declares_it():
     # And nothing only read of particle i is exchanged.
     for name in ("entropy", "particle_id", "frozen", "acceleration", "entropy_rate", "alpha_rate"):
         assert fields[name].neighbours is None, name
+
+
+def test_pressure_entropy_exchanges_the_entropy_before_the_density_sweep():
+    """Its weights read A_j in the density sweep, its forces a_j and G_j: exchanged only in its runs."""
+    lists = {}
+    for formulation in ("density_entropy", "pressure_entropy"):
+        config = load_config(CONFIGS / "square_contact.toml",
+                             overrides=["scene.resolution=16", f"physics.formulation={formulation}"])
+        lists[formulation] = halo_fields(plan_run(config, build_scene(config).initial_conditions).layout)
+    assert "entropy" not in lists["density_entropy"]["density"] + lists["density_entropy"]["forces"]
+    assert set(lists["pressure_entropy"]["density"]) == set(lists["density_entropy"]["density"]) | {"entropy"}
+    assert {"entropy_weight", "pressure_grad_h"} <= set(lists["pressure_entropy"]["forces"])
+    assert not {"entropy_weight", "pressure_grad_h"} & set(lists["density_entropy"]["forces"])
 
 
 def test_halo_fields_follow_the_compiled_terms():

@@ -20,7 +20,7 @@ CONFIGS = sorted((REPO / "configs").glob("*.toml"))
 STEPS = 3
 # Small enough to take seconds on 2 CPU cores; a new scene type needs an entry here.
 SMALL_RESOLUTION = {"riemann_1d": 100, "kelvin_helmholtz": 24, "sedov": 8, "gresho": 16, "noh": 16,
-                    "hydrostatic_atmosphere": 24, "rayleigh_taylor": 16, "evrard": 8, "polytrope": 8,
+                    "hydrostatic_atmosphere": 24, "rayleigh_taylor": 16, "evrard": 8, "polytrope": 8, "square_contact": 16,
                     "particles_file": None}
 """None: a scene without a resolution (its size is its file's)."""
 
