@@ -184,3 +184,17 @@ def test_integral_gradient_code_only_when_chosen(sims, device):
         assert ("gradient_matrix" in _stores(density_body)) == present
         assert _reads(force_body, "gradient_matrix") == present
         assert ("integral_gradient_functions" in force_body) == present
+
+
+def test_pressure_entropy_code_only_when_chosen(configs_dir, device):
+    # The weights, their grad-h terms and Hopkins' pair factors are generated only for physics.formulation = "pressure_entropy".
+    for formulation, present in (("density_entropy", False), ("pressure_entropy", True)):
+        run = Simulation.from_config(configs_dir / "square_contact.toml", overrides=[
+            "run.device=cpu", "scene.resolution=16", f"physics.formulation={formulation}"])
+        assert run.spec.pressure_entropy == present
+        density_body = _kernel_body(_generated_source(run.solver._density, device))
+        force_body = _kernel_body(_generated_source(run.solver._forces, device))
+        assert ({"entropy_weight", "pressure_grad_h"} <= _stores(density_body)) == present
+        assert _reads(force_body, "entropy_weight") == present
+        assert ("pressure_entropy_functions" in force_body) == present
+        assert (getattr(run.state, "entropy_weight") is not None) == present

@@ -11,6 +11,11 @@ tolerance; then Omega_i = 1 + h_i / (d rho_i) sum_j m_j dW(r_ij, h_i)/dh enters 
 h is capped at `params.core.h_max` (the neighbour grid's reach); the solver enlarges the grid between
 batches when particles approach the cap (see solver.py).
 
+With `physics.formulation = "pressure_entropy"` (formulation.py, Hopkins 2013) the same pass also
+sums y_i = sum_j m_j A_j^(1/gamma) W(r_ij, h_i) and stores P_i = y_i^gamma, rho_i = y_i / A_i^(1/gamma),
+a_i = A_i^(1/gamma) and the grad-h term G_i = h_i dy_i/dh_i / (d n_i Omega_i); adaptive h then solves the
+number density's n_i(h_i) = (eta / h_i)^d, n_i = sum_j W(r_ij, h_i), and Omega_i is its grad-h factor.
+
 Viscosity switches need the velocity gradients, estimated in the same pass (Monaghan 1992):
     (div v)_i = -1/rho_i sum_j m_j v_ij . grad_i W_ij,   (curl v)_i = -1/rho_i sum_j m_j v_ij x grad_i W_ij
 The Cullen-Dehnen switch instead sums the matrices of its linearly exact gradients of v and of the

@@ -20,6 +20,10 @@ Hernquist 2002; Price 2012), which keeps energy conservation exact in the time-c
 With `smoothing.gradient = "integral"` the pressure terms use the integral-approximation gradients
 C_i (r_j - r_i) W instead, and the entropy takes up the difference of the two compression rates
 (gradient.py).
+With `physics.formulation = "pressure_entropy"` (formulation.py, Hopkins 2013 eq. 21) the pressure
+terms become (a_j - G_i / m_j) / a_i P_i / rho_i^2 grad_i W(h_i) + (a_i - G_j / m_i) / a_j P_j / rho_j^2
+grad_i W(h_j), a = A^(1/gamma), and the heating enters as dA_i/dt = m_i du_i/dt / (dE/dA_i), whose
+sum over the neighbours k of x_k y_k^(gamma-2) W(r_ik, h_k) this sweep adds up.
 The kernel takes the grid, the parameters (`params.<term>.<key>`) and the state's arrays as one struct,
 `fields.core.<field>` and `fields.<term>.<field>` (physics/spec.py sweep_arrays_type, derived from the
 Field declarations). Ghosts (slots >= params.core.owned_count, other processes' particles) are
