@@ -44,13 +44,13 @@ P_i of the formulation; the switches' velocity gradients keep the mass-weighted 
 state's `density` and `pressure` hold rho_i and P_i, so output and the energy diagnostic
 (E_th = sum m_i A_i rho_i^(gamma-1) / (gamma - 1) = sum E_i) need nothing else.
 
-Shocks: y_i is continuous where P is, but a shock raises A of the shocked particles step by step,
-and the weights x_j = m_j A_j^(1/gamma) of a kernel straddling the shock differ; Hopkins (2015, MNRAS
-450, 53: GIZMO's PSPH) and Saitoh & Makino (2013) run it with a viscosity switch
-that acts at shocks only (here `switch = "cullen_dehnen"` or `"morris_monaghan"`) and an artificial
-conductivity that acts at the entropy jumps the shock leaves (`[physics.conductivity]`, whose
-`switch = "laplacian"` with the viscous cut leaves the shock itself to the viscosity). Both tables
-keep their forms; the measurements are in validation/RESULTS.md.
+Shocks: y_i is continuous where P is, but a shock raises A of the shocked particles while the
+weights x_j = m_j A_j^(1/gamma) of the unshocked ones in the same kernel stay low. GIZMO's PSPH
+(Hopkins 2015, MNRAS 450, 53) pairs the formulation with a viscosity switch that acts at shocks only
+(here `switch = "cullen_dehnen"`, as the shipped tubes use) and an artificial conductivity
+(`[physics.conductivity]`); both keep their forms here. No further treatment at shocks is
+implemented: on the strong shocks of Toro 3-5 the formulation is 24-59 % worse in L1(rho) than
+density-entropy, and the conductivity does not recover it (validation/RESULTS.md).
 
 Not combined with `smoothing.gradient = "integral"` (the energy-consistent correction there is
 derived for the mass-sum density).
