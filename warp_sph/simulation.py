@@ -73,6 +73,7 @@ ARRAY_OPTIONS = {
     "grid_cells_per_radius": "run.grid_cells_per_radius",
     "smoothing_kernel": "smoothing.kernel",
     "eta": "smoothing.eta",
+    "formulation": "physics.formulation",
     "h_tolerance": "smoothing.tolerance",
     "h_iterations": "smoothing.max_iterations",
     "gradient": "smoothing.gradient",
