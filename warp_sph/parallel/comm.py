@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import os
 import sys
+import time
 from collections.abc import Sequence
 
 import numpy as np
@@ -265,6 +266,9 @@ def install_abort_on_exception(comm):
         sys.stderr.flush()
         previous(kind, value, traceback)
         sys.stderr.flush()
+        # The launcher forwards output asynchronously and MPI_Abort kills its forwarders: give them a
+        # moment (seen: the whole stderr lost on a loaded machine), on this error path only.
+        time.sleep(0.5)
         comm.abort(1)
 
     sys.excepthook = hook
