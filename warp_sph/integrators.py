@@ -513,14 +513,22 @@ class Integrator:
         (at the drifted positions, before the closing kick), and the adaptive-h solve starts from the
         last h: an evaluation for output would replace both, so that where a run writes output would
         change its trajectory (and a resume from a checkpoint between snapshots would not be bit for
-        bit). In one process they are put back after it; on several, migration may reorder the
-        particles in the evaluation, and they are not (round-off differences).
+        bit). They are put back after it, also on several processes unless that evaluation migrated
+        particles (then the run goes on from it: round-off differences to one process).
         """
         if not self.derived_fields_current:
             keep = []
-            if self.kick_inputs_pending and self.solver.halo is None:
-                keep = [(array, wp.clone(array)) for array in (getattr(self.state, n) for n in self._kick_inputs())]
+            if self.kick_inputs_pending:
+                keep = [(name, wp.clone(getattr(self.state, name))) for name in self._kick_inputs()]
+            rebuilds = self._rebuilds()
             self.solver.evaluate(self.state)
-            for array, copy in keep:
-                wp.copy(array, copy)
+            # On several processes the evaluation may have migrated particles (a rebuild): then the
+            # copies no longer match the slots, and the run goes on from the new evaluation.
+            if self._rebuilds() == rebuilds:
+                for name, copy in keep:
+                    wp.copy(getattr(self.state, name), copy)
             self._derived_current = True
+
+    def _rebuilds(self) -> int:
+        """Migrations of the parallel layer so far (0 in one process)."""
+        return getattr(self.solver.halo, "rebuilds", 0)

@@ -196,3 +196,22 @@ def test_nan_on_one_rank_stops_every_rank_with_exit_code_3(tmp_path):
     last = run[-1]
     assert last.time == metadata["last_good_time"] and np.isfinite(last["velocity"]).all()
     assert last.particle_count == run[0].particle_count
+
+
+@pytest.mark.parametrize("cadence", [None, "0.007"])
+def test_two_ranks_step_as_one_process_at_any_output_cadence(cadence, tmp_path):
+    """Leapfrog after a snapshot: the output's evaluation must not change the next step's dt or kick
+    (the kick inputs are put back on several processes too), so two ranks stand at the time of one
+    process after the same steps and hold its fields to round-off, whatever the cadence."""
+    config = str(CONFIGS / "kelvin_helmholtz.toml")
+    argv = ["--quiet", "--set", "scene.resolution=32", "--max-steps", "66"] + (
+        [] if cadence is None else ["--set", f"output.interval={cadence}"])
+    one, two = tmp_path / "one", tmp_path / "two"
+    assert serial("run", config, "--out", str(one), *argv) == 0
+    result = warp_sph(2, "run", config, "--out", str(two), *argv)
+    assert result.returncode == 0, result.stderr[-3000:]
+    a, b = final(one), final(two)
+    assert len(read_run(one)) == len(read_run(two))
+    assert abs(a.time - b.time) <= 1e-14 * a.time, (a.time, b.time)
+    for name in FIELDS:
+        assert np.abs(a[name] - b[name]).max() <= 1e-12 * np.abs(a[name]).max(), name
