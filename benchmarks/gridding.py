@@ -1,4 +1,4 @@
-"""Particle gridding / pairing measure (issue 4): spread of the nearest-neighbour distance distribution.
+"""Particle gridding / pairing measure: spread of the nearest-neighbour distance distribution.
 
     python benchmarks/gridding.py [--device D] [--out DIR] [--kh-resolution 64] [--kh-t 1.0]
                                   [--sedov-resolution 64] [--sedov-t 0.1]

@@ -8,7 +8,7 @@ The set-up is PySPH's example `pysph/examples/gas_dynamics/sod_shocktube.py` (Py
 shipped with only `--scheme`, `--nl` and `--no-openmp` passed: x in [-0.5, 0.5], diaphragm x0 = 0,
 (rho, u, p) = (1, 0, 1) | (0.125, 0, 0.1), gamma = 1.4, t_end = 0.15, constant-mass particles
 (`--dscheme constant_mass`: equal masses, right spacing 8x the left one), `nl` particles on the left
-(the example's default nl = 640 gives N = 640 + 80 = 720; nl = 1280 gives the N = 1440 of issue 12),
+(the example's default nl = 640 gives N = 640 + 80 = 720; nl = 1280 gives N = 1440, the comparison recorded in benchmarks/RESULTS.md),
 h/dx = 1.2, fixed dt = 1e-4 (1500 steps; the example passes no adaptive time step), mirror walls at
 the ends (PySPH's DomainManager, 2 layers). The set-up values are read back from the PySPH
 application after its set-up, and warp_sph is given the same ones through overrides only:
@@ -587,7 +587,7 @@ def main(argv=None) -> int:
             speed = ("faster" if r["wall_ratio"] < 1 / 1.1 else "slower" if r["wall_ratio"] > 1.1 else
                      "as fast (within 10%)")
             verdict = "meets" if r["rho_ratio"] < 1 and r["wall_ratio"] < 1 / 1.1 else "misses"
-            print(f"issue 12 target (lower L1 rho than PySPH's best at equal N, and faster): at N = {r['N']} "
+            print(f"target (lower L1 rho than PySPH's best at equal N, and faster): at N = {r['N']} "
                   f"warp_sph {r['scheme']} {verdict} it: L1 rho {accuracy} than PySPH {r['best_pysph']} "
                   f"(ratio {r['rho_ratio']:.2f}), {speed} (wall ratio {r['wall_ratio']:.2f}, cpu ratio "
                   f"{r['cpu_ratio']:.2f})")

@@ -1,4 +1,4 @@
-"""Contacts without surface tension (issue 27): the static 2D contact (`square_contact`) and 1D shock
+"""Contacts without surface tension: the static 2D contact (`square_contact`) and 1D shock
 tubes with each formulation, on the CPU.
 
     python validation/contacts.py square RESOLUTION [--set KEY=VALUE ...]   # v_rms/c_s, max, kept at t = 0.5, 1

@@ -1,4 +1,4 @@
-"""No host read inside the steps of a batch, for every shipped config (issue 24).
+"""No host read inside the steps of a batch, for every shipped config.
 
 A batch is `Simulation.step(k)`: k integrator steps launched without waiting for the device, then
 one host check (clock read, NaN guard, grid adaptation), which reads the device on purpose. After

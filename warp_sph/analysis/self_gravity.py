@@ -63,7 +63,7 @@ EVRARD_LITERATURE = {
     "thermal_energy_max": 1.5, "kinetic_energy_max": (1.0, 1.1), "kinetic_energy_max_time": 1.0,
     "total_energy_drift": 0.01,
     "source": "approximate values of the published energy curves (Evrard 1988; Springel 2005, GADGET-2; "
-              "Price & Monaghan 2007) as quoted in issue 7 for M = R = G = 1; not checked against the papers "
+              "Price & Monaghan 2007) as quoted in docs/references.md for M = R = G = 1; not checked against the papers "
               "here, and not matched by the converged 1D reference (evrard_reference_1d). Exact: W(0) = -2/3, "
               "E = -0.617 (docs/references.md).",
 }

@@ -125,7 +125,7 @@ def evrard_energy_figure(plt, plot: dict):
     if lit is not None:
         ax.plot([lit["potential_energy_min_time"]], [lit["potential_energy_min"]], "x", color="C2", ms=8, mew=2)
         ax.plot([lit["kinetic_energy_max_time"]], [max(lit["kinetic_energy_max"])], "x", color="C0", ms=8, mew=2,
-                label="values quoted in issue 7 (approx.)")
+                label="published values (approx.; docs/references.md)")
         ax.axhline(lit["thermal_energy_max"], color="C3", lw=0.6, ls=":")
     ax.axhline(0.0, color="0.8", lw=0.5)
     ax.set_xlabel("t")
