@@ -12,7 +12,7 @@ LOG="$OUT/device.log"
 SITE=${SITE:-/tmp/site}
 bash benchmarks/install_device_wheels.sh "$SITE" "$LOG"
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv >> "$LOG" 2>&1
-PYTHONPATH=$SITE:$PWD timeout "${LIMIT_PROFILE:-330}" python3 benchmarks/profile_step.py --sizes "${SIZES:-1e5,1e6}" \
+PYTHONPATH=$SITE:$PWD timeout "${LIMIT_PROFILE:-330}" python3 benchmarks/profile_step.py --sizes "${SIZES:-1e5,1e6}" --cases "${CASES:-all}" \
   --steps "${STEPS:-32}" --budget-s "${BUDGET:-270}" --out "$OUT/profile" > "$OUT/profile.log" 2>&1 \
   || echo "profile stopped with status $?" >> "$LOG"
 # The scenes again with 2 grid cells per interaction radius (run.grid_cells_per_radius), same sizes.
