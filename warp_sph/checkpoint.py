@@ -37,8 +37,8 @@ Resume (``warp-sph run CONFIG --resume RUN_DIR``): the newest checkpoint that lo
 one is skipped with a warning) is restored into a Simulation built from CONFIG. CONFIG, after
 ``--set``/``--device``/``--precision``, must resolve to the checkpoint's config except for the keys
 in :data:`RESUME_MAY_CHANGE` (a longer ``time.t_end`` continues a finished run, a smaller
-``time.cfl`` a crashed one); pass ``RUN_DIR/config.toml`` to continue exactly as started. Then ``sim.pvd`` and ``totals.csv`` are cut
-to times <= the checkpoint time, snapshot files past the checkpoint's snapshot counter, newer
+``time.cfl`` a crashed one); pass ``RUN_DIR/config.toml`` to continue exactly as started. Then ``sim.pvd``, ``totals.csv`` and ``statistics.csv`` are
+cut to times <= the checkpoint time, snapshot files past the checkpoint's snapshot counter, newer
 checkpoints and temporaries are removed, ``config.toml`` is rewritten and ``metadata.json`` gains a
 ``resumes`` entry. On the same device the continuation is bitwise identical to an uninterrupted run
 (tests/test_restart.py). A run directory without a checkpoint starts again from t = 0.
@@ -64,7 +64,7 @@ import numpy as np
 import tomli_w
 
 from .io.pvd import PvdCollection
-from .io.run_directory import PVD_NAME, SNAPSHOT_DIR, TOTALS_NAME, RunDirectory, remove_pieces
+from .io.run_directory import PVD_NAME, SNAPSHOT_DIR, STATISTICS_NAME, TOTALS_NAME, RunDirectory, remove_pieces
 from .io.vtk import TMP_MARKER, atomic_output
 from .schema import ConfigError
 
@@ -423,11 +423,13 @@ class _ReopenedRunDirectory(RunDirectory):
     Sets the attributes RunDirectory.__init__ sets; keep in step with warp_sph/io/run_directory.py.
     """
 
-    def __init__(self, path: Path, pvd: PvdCollection, totals_keys: list[str] | None):
+    def __init__(self, path: Path, pvd: PvdCollection, totals_keys: list[str] | None,
+                 statistics_keys: list[str] | None = None):
         self._path = Path(path).absolute()
         self._snapshot_dir = self._path / SNAPSHOT_DIR
         self._pvd = pvd
         self._totals_keys = totals_keys
+        self._statistics_keys = statistics_keys
 
 
 def reopen_run_directory(path: str | os.PathLike, checkpoint: Checkpoint) -> RunDirectory:
@@ -441,6 +443,8 @@ def reopen_run_directory(path: str | os.PathLike, checkpoint: Checkpoint) -> Run
     listed = len(pvd.entries())
     keys = truncate_totals(path / TOTALS_NAME, t)
     rows = totals_row_count(path / TOTALS_NAME) if keys is not None else 0
+    # The statistics log (output.log_interval) is cut as totals.csv is; it may be missing (turned off).
+    statistics_keys = truncate_totals(path / STATISTICS_NAME, t)
     if listed != snapshots or rows != snapshots:
         raise ConfigError("--resume", str(path), "", message=(
             f"--resume: {path} does not match checkpoint {checkpoint.path.name} (t = {t!r}, {snapshots} snapshots): "
@@ -458,7 +462,7 @@ def reopen_run_directory(path: str | os.PathLike, checkpoint: Checkpoint) -> Run
                 with contextlib.suppress(FileNotFoundError):
                     p.unlink()
     remove_checkpoints(path, after_index=checkpoint.index)
-    return _ReopenedRunDirectory(path, pvd, keys)
+    return _ReopenedRunDirectory(path, pvd, keys, statistics_keys)
 
 
 def resume_record(checkpoint: Checkpoint) -> dict:

@@ -146,6 +146,38 @@ class AnyOf(Schedule):
         return "AnyOf(" + ", ".join(map(repr, self.schedules)) + ")"
 
 
+class Resumed(Schedule):
+    """`schedule` as it stood when the run it continues last ran the callback, at simulated `time` and
+    step `step` (stored in a checkpoint): a resumed run takes the same decisions as one never stopped."""
+
+    def __init__(self, schedule: Schedule, time: float, step: int):
+        self.schedule, self.time, self.step = schedule, float(time), int(step)
+
+    def start(self, sim) -> None:
+        self.schedule.start(sim)
+        self.schedule.actuated(_Moment(self.time, self.step))
+
+    def actuated(self, sim) -> None:
+        self.schedule.actuated(sim)
+
+    def due(self, sim) -> bool:
+        return self.schedule.due(sim)
+
+    def next_stop(self, time: float) -> float | None:
+        return self.schedule.next_stop(time)
+
+    def __repr__(self) -> str:
+        return f"Resumed({self.schedule!r}, time={self.time!r}, step={self.step})"
+
+
+@dataclass(frozen=True)
+class _Moment:
+    """What a schedule reads of a simulation: its clock."""
+
+    time: float
+    step_count: int
+
+
 @dataclass
 class Callback:
     """`func(sim)` on `schedule`; also once at the start of a run from t = 0 (`at_start`) and at its
@@ -233,6 +265,17 @@ class OutputConfig(Table):
     )
     checkpoint_wall_seconds: float | None = option(
         None, "also checkpoint when this much wall-clock time passed since the last one", unit="s", check=positive)
+    log_interval: float | None = option(
+        None,
+        "simulated time between rows of the statistics log <run>/statistics.csv: totals, conservation budget, "
+        "max |v|, min/max density (default: the snapshot interval / 10; 0: none by time); a row is written at "
+        "the first host check at or past each multiple (every run.check_interval steps at most), never "
+        "shortening a step, and at t = 0, at every snapshot and at the end",
+        unit="time", check=at_least(0.0),
+    )
+    log_every_steps: int | None = option(
+        None, "also a statistics row every this many steps (counted at the host checks: rows at most every "
+        "run.check_interval steps)", check=at_least(1))
     max_snapshots: int = option(10000, "a run that plans more snapshots than this (t_end / interval) is refused "
                                 "before it starts: each is a file and a stop the time step must land on",
                                 check=at_least(1))
@@ -255,6 +298,18 @@ class OutputConfig(Table):
     def snapshot_schedule(self, t_end: float) -> TimeInterval:
         """Snapshots land exactly on every multiple of the interval (and the run's start and end)."""
         return TimeInterval(self.snapshot_interval(t_end), aligned=True)
+
+    def log_schedule(self, t_end: float) -> Schedule | None:
+        """The statistics log's own rows (the runner adds those at snapshots): at the first host check
+        past each multiple of log_interval (default the snapshot interval / 10) without shortening a
+        step, and/or every log_every_steps steps; None if neither (log_interval = 0 without steps)."""
+        interval = self.snapshot_interval(t_end) / 10.0 if self.log_interval is None else self.log_interval
+        parts = [TimeInterval(interval, aligned=False)] if interval > 0.0 else []
+        if self.log_every_steps is not None:
+            parts.append(IterationInterval(self.log_every_steps))
+        if not parts:
+            return None
+        return parts[0] if len(parts) == 1 else AnyOf(*parts)
 
     def checkpoint_schedule(self, t_end: float, clock: Callable[[], float] = wallclock.perf_counter) -> Schedule | None:
         """At every snapshot (interval unset), at each multiple of checkpoint_interval without shortening a

@@ -11,13 +11,15 @@ Layout::
     <run>/config.toml                   the configuration the run used
     <run>/metadata.json                 versions, device, precision, git revision
     <run>/totals.csv                    one row of conserved totals per output
+    <run>/statistics.csv                the statistics log: totals, budget and extremes at a finer
+                                        cadence (output.log_interval; warp_sph.runner.statistics)
     <run>/plots/                        pictures of `warp-sph plot` (PNG, GIF)
     <run>/.warp_sph.lock                the lock of the process writing the run (RunLock)
 
 Every file is written so that a crash leaves it usable: snapshots, the
 ``.pvd``, the config and the metadata are replaced atomically (temporary file
-+ ``os.replace``), and ``totals.csv`` is appended, flushed and fsynced one row
-at a time.
++ ``os.replace``), and ``totals.csv`` and ``statistics.csv`` are appended,
+flushed and fsynced one row at a time.
 
 A non-empty directory is only reused with ``overwrite=True``, and even then
 only files warp_sph writes are removed (see :data:`OWNED_FILES`, and the
@@ -60,6 +62,7 @@ SNAPSHOT_DIR = "snapshots"
 CONFIG_NAME = "config.toml"
 METADATA_NAME = "metadata.json"
 TOTALS_NAME = "totals.csv"
+STATISTICS_NAME = "statistics.csv"
 PLOT_DIR = "plots"
 PLOT_FILES = ("*.png", "*.gif")
 LOCK_NAME = ".warp_sph.lock"
@@ -68,7 +71,8 @@ LOG_NAME = "run.log"
 # Top-level glob patterns removed by overwrite=True. The snapshots/ folder is
 # cleaned of *.vtp, *.pvtp, *.hdf5, the pieces snapshot_*/piece_*.vtp (and temporaries),
 # plots/ of PLOT_FILES; each is removed only if that empties it.
-OWNED_FILES = ("*.vtp", "*.pvd", CONFIG_NAME, METADATA_NAME, TOTALS_NAME, LOG_NAME, f".*{TMP_MARKER}*")
+OWNED_FILES = ("*.vtp", "*.pvd", CONFIG_NAME, METADATA_NAME, TOTALS_NAME, STATISTICS_NAME, LOG_NAME,
+               f".*{TMP_MARKER}*")
 
 
 class RunDirectoryBusyError(FileExistsError):
@@ -248,6 +252,7 @@ class RunDirectory:
         self._snapshot_dir = self._path / SNAPSHOT_DIR
         self._pvd = PvdCollection(self._path / PVD_NAME)
         self._totals_keys: list[str] | None = None
+        self._statistics_keys: list[str] | None = None
 
     def _remove_owned_files(self) -> None:
         # Only regular files (or symlinks, which unlink removes without
@@ -325,19 +330,28 @@ class RunDirectory:
         the same keys (in any order) or ValueError is raised and nothing is
         written.
         """
+        self._totals_keys = self._append_row(TOTALS_NAME, row, self._totals_keys, "totals")
+
+    def append_statistics(self, row: Mapping[str, Any]) -> None:
+        """Append one row to ``statistics.csv``, as :meth:`append_totals` does to ``totals.csv``."""
+        self._statistics_keys = self._append_row(STATISTICS_NAME, row, self._statistics_keys, "statistics")
+
+    def _append_row(self, name: str, row: Mapping[str, Any], known: list[str] | None, what: str) -> list[str]:
+        """Append `row` to the CSV file `name` whose header is `known` (None: write the file afresh with
+        the row's keys as header); returns the header."""
         if not row:
-            raise ValueError("totals row is empty")
-        if self._totals_keys is None:
+            raise ValueError(f"{what} row is empty")
+        if known is None:
             if not all(isinstance(k, str) and k for k in row):
-                raise ValueError(f"totals column names must be non-empty strings; got {list(row)}")
+                raise ValueError(f"{what} column names must be non-empty strings; got {list(row)}")
             keys = list(row)
             header = keys
         else:
-            keys = self._totals_keys
+            keys = known
             if set(row) != set(keys):
                 missing = [k for k in keys if k not in row]
                 extra = [k for k in row if k not in keys]
-                raise ValueError(f"totals row keys differ from the header: missing {missing}, unexpected {extra}")
+                raise ValueError(f"{what} row keys differ from the header: missing {missing}, unexpected {extra}")
             header = None
         values = [_format_total(k, row[k]) for k in keys]
 
@@ -346,9 +360,9 @@ class RunDirectory:
         if header is not None:
             writer.writerow(header)
         writer.writerow(values)
-        # "w" on the first row: a fresh RunDirectory owns totals.csv.
-        with open(self._path / TOTALS_NAME, "w" if header is not None else "a", encoding="utf-8", newline="") as f:
+        # "w" on the first row: a fresh RunDirectory owns the file.
+        with open(self._path / name, "w" if header is not None else "a", encoding="utf-8", newline="") as f:
             f.write(buf.getvalue())
             f.flush()
             os.fsync(f.fileno())
-        self._totals_keys = keys
+        return keys

@@ -111,6 +111,10 @@ class SharedRunDirectory:
         if self._local is not None:
             self._local.append_totals(row)
 
+    def append_statistics(self, row) -> None:
+        if self._local is not None:
+            self._local.append_statistics(row)
+
     def write_snapshot(self, index: int, time: float, positions, point_data) -> Path:
         """Collective: this rank's particles as its piece of snapshot `index`."""
         return write_parallel_snapshot(self.comm, self._path / "snapshots", index, time, positions, point_data,

@@ -33,9 +33,10 @@ from ..progress import (
     smaller_step_advice,
     stop_lines,
 )
-from ..schedules import Callback, IterationInterval
+from ..schedules import Callback, IterationInterval, Resumed
 from ..simulation import NonFiniteStateError, Simulation
 from .hdf5_output import write_hdf5_snapshot
+from .statistics import statistics_row
 
 STATUSES = ("running", "finished", "interrupted", "failed")
 MOMENTUM_REFERENCE = "sum m(|v| + c)"
@@ -169,6 +170,12 @@ class RunRecorder:
         self.last_written = sim.time if checkpoint is not None else None
         """Time of the last snapshot on disk (a resumed run: the checkpoint's, written before it)."""
         self.last_checkpoint_time = None
+        self.log_schedule = output.log_schedule(t_end) if run_dir is not None else None
+        """The statistics log's rows (statistics.csv; None: no log), besides those at the snapshots."""
+        last_row = checkpoint.run.get("statistics") if checkpoint is not None else None
+        self.last_row = (float(last_row["time"]), int(last_row["step"])) if last_row else (
+            (sim.time, sim.step_count) if checkpoint is not None else None)
+        """(time, step) of the last statistics row on disk (a resumed run: as the checkpoint stored it)."""
         self.start = wallclock.perf_counter()
         self.start_time, self.start_step = sim.time, sim.step_count
         self.prior_wall = float(checkpoint.run.get("wall_seconds", 0.0)) if checkpoint is not None else 0.0
@@ -244,6 +251,13 @@ class RunRecorder:
         callbacks = [Callback(self.budget.sample, IterationInterval(1), "budget", at_start=True, at_end=True),
                      Callback(self.write_snapshot, self.output.snapshot_schedule(self.t_end), "snapshot",
                               at_start=True, at_end=True)]
+        if self.log_schedule is not None:
+            # After the snapshot (whose row it is, the state current), before the checkpoint (which
+            # then holds the row of its own time).
+            schedule = self.log_schedule
+            if self.checkpoint is not None and self.last_row is not None:
+                schedule = Resumed(schedule, *self.last_row)
+            callbacks.append(Callback(self.write_statistics, schedule, "statistics", at_start=True, at_end=True))
         checkpoint_schedule = self.output.checkpoint_schedule(self.t_end)
         if self.writer is not None and checkpoint_schedule is not None:
             callbacks.append(Callback(self.save_checkpoint, checkpoint_schedule, "checkpoint", at_end=True))
@@ -278,6 +292,7 @@ class RunRecorder:
             "wall_seconds": self.wall_seconds(),
             "setup_t_end": self.setup_t_end,
             "warnings": self.warnings,
+            "statistics": None if self.last_row is None else {"time": self.last_row[0], "step": self.last_row[1]},
         }
 
     def save_checkpoint(self, s: Simulation) -> None:
@@ -298,6 +313,7 @@ class RunRecorder:
             self.run_dir.append_totals({"time": s.time, "step": s.step_count, **totals})
             label = f"snapshot {self.snapshots:4d}"
             self.last_written = s.time
+            self.write_statistics(s, totals)  # the log has every snapshot's row, with the totals of totals.csv
         else:
             label = "progress"
         self.snapshots += 1
@@ -307,6 +323,14 @@ class RunRecorder:
         self.display.snapshot(s, label, dt)
         self.log(self.display.line(s, label, dt))
         self.update_status("running", s)
+
+    def write_statistics(self, s: Simulation, totals: dict | None = None) -> None:
+        """A row of statistics.csv (warp_sph.runner.statistics), once per simulated time; `totals`: those
+        of the state, if already reduced."""
+        if self.log_schedule is None or (self.last_row is not None and s.time <= self.last_row[0]):
+            return
+        self.run_dir.append_statistics(statistics_row(s, self.budget, totals))
+        self.last_row = (s.time, s.step_count)
 
     def _judge_interval(self, s: Simulation, totals: dict) -> None:
         """Warn (once per quantity) when the interval since the last snapshot was not conserving."""
@@ -447,10 +471,12 @@ class RunRecorder:
         """(every file of the run directory for this run, its checkpoints): RunSummary.files/checkpoints."""
         if self.run_dir is None:
             return [], []
-        from ..io.run_directory import CONFIG_NAME, LOG_NAME, METADATA_NAME, TOTALS_NAME
+        from ..io.run_directory import CONFIG_NAME, LOG_NAME, METADATA_NAME, STATISTICS_NAME, TOTALS_NAME
 
         run_dir = self.run_dir
         files = [run_dir.path / name for name in (CONFIG_NAME, METADATA_NAME, TOTALS_NAME, LOG_NAME)]
+        if (run_dir.path / STATISTICS_NAME).is_file():
+            files.append(run_dir.path / STATISTICS_NAME)
         files.append(run_dir.pvd_path)
         snapshots = [run_dir.pvd_path.parent / rel for _, rel in run_dir.pvd.entries()]
         files += snapshots
