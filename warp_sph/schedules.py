@@ -247,6 +247,26 @@ class _FormatsCheck(Check):
         return None
 
 
+SNAPSHOT_FIELDS = ("velocity", "density", "pressure", "entropy", "internal_energy", "mass", "smoothing_length",
+                   "particle_id")
+"""The point arrays of every snapshot (and `frozen` where the scene has buffer particles); output.fields adds
+others."""
+
+
+@dataclass(frozen=True)
+class _FieldsCheck(Check):
+    """output.fields: distinct names, none of those every snapshot has. Whether the run allocates them is
+    known once it is built (warp_sph.runner.preflight.check_output_fields)."""
+
+    def __call__(self, value) -> str | None:
+        always = [f for f in value if f in SNAPSHOT_FIELDS + ("frozen", "position")]
+        if always:
+            return f"{always[0]!r} is in every snapshot already: list only the fields to add"
+        if len(set(value)) != len(value):
+            return "each field at most once"
+        return None
+
+
 def _h5py_installed() -> bool:
     return importlib.util.find_spec("h5py") is not None  # without importing it: loading a config stays light
 
@@ -284,6 +304,12 @@ class OutputConfig(Table):
         "(snapshots/snapshot_NNNNN.hdf5 in the SWIFT layout that yt opens; needs h5py: pip install "
         "'warp-sph[hdf5]'; see docs/user-guide.md)",
         check=_FormatsCheck("a list of distinct 'vtk', 'hdf5' that includes 'vtk'", lambda value: True))
+
+    fields: tuple[str, ...] = option(
+        (), "state fields to add to every snapshot (.vtp and .hdf5, under their own names), e.g. [\"alpha\", "
+        "\"velocity_divergence\", \"acceleration\", \"gravity_potential\"]: any scalar or vector field the run "
+        "allocates (a name it does not is refused, listing those it does)",
+        check=_FieldsCheck("a list of distinct state field names", lambda value: True))
 
     @model_validator(mode="after")
     def _hdf5_writer_installed(self):

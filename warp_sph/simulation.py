@@ -31,7 +31,7 @@ from .physics.gravity import GravityConfig
 from .physics.viscosity import ViscosityConfig
 from .precision import numpy_dtype
 from .scenes import build_scene
-from .schedules import next_stop, run_due
+from .schedules import SNAPSHOT_FIELDS, next_stop, run_due
 from .schema import to_dict
 
 
@@ -421,8 +421,14 @@ class Simulation(Engine):
         return True
 
     # --- reading state ------------------------------------------------------------------------
-    SNAPSHOT_FIELDS = ("velocity", "density", "pressure", "entropy", "internal_energy", "mass", "smoothing_length",
-                       "particle_id")
+    SNAPSHOT_FIELDS = SNAPSHOT_FIELDS
+
+    def output_field_names(self) -> list[str]:
+        """The fields output.fields may add to the snapshots in this run: every allocated scalar, vector or
+        integer field besides those every snapshot has (not the RK2 start copies; tensors are not written)."""
+        skip = set(self.SNAPSHOT_FIELDS) | {"position", "frozen"}
+        return [f.name for f in self.layout.fields
+                if f.name not in skip and f.kind != "tensor" and not f.name.startswith("start_")]
 
     def snapshot_fields(self) -> dict[str, np.ndarray]:
         """The fields written to every snapshot, in particle-id order (on several processes: this
@@ -432,12 +438,13 @@ class Simulation(Engine):
         ones) and checked again, so a snapshot never holds NaN/Inf."""
         return self.snapshot()[1]
 
-    def snapshot(self) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    def snapshot(self, extra=()) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         """(positions, snapshot_fields()): what a snapshot file holds, in particle-id order (on several
-        processes: this process's own particles, its piece of the snapshot)."""
+        processes: this process's own particles, its piece of the snapshot); `extra`: more fields
+        (output.fields, names of output_field_names()), after those."""
         self.refresh()
         self.check_finite()
-        names = self.SNAPSHOT_FIELDS + (("frozen",) if self.layout.has("frozen") else ())
+        names = self.SNAPSHOT_FIELDS + (("frozen",) if self.layout.has("frozen") else ()) + tuple(extra)
         if self.parallel is None:
             return self.get("position"), {name: self.get(name) for name in names}
         order = np.argsort(self.state.get_field("particle_id"), kind="stable")

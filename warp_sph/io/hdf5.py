@@ -22,7 +22,8 @@ defaults that yt's "gadget_hdf5" frontend assumes::
                     is periodic, SWIFT's all-or-nothing) and warp_sph:domain_periodic (per axis)
     /PartType0      Coordinates (N, 3), Velocities (N, 3), Masses, Densities, Pressures,
                     InternalEnergies, Entropies, SmoothingLengths, ParticleIDs (and Frozen, 1 for
-                    the buffer particles of a boundary, where the scene has them)
+                    the buffer particles of a boundary, where the scene has them), and the
+                    fields of output.fields under their state names (alpha, acceleration, ...)
 
 Each dataset carries SWIFT's unit attributes (``U_L exponent`` ... and ``Conversion factor to CGS
 (not including cosmological corrections)``) and a ``Description``.
@@ -90,6 +91,17 @@ FIELD_NAMES: dict[str, tuple[str, tuple[float, float, float] | None, str]] = {
                                           "and entropy), else 0"),
 }
 
+EXTRA_EXPONENTS: dict[str, tuple[float, float, float]] = {
+    "acceleration": (0.0, 1.0, -2.0),
+    "gravity_potential": (0.0, 2.0, -2.0),
+    "velocity_divergence": (0.0, 0.0, -1.0),
+    "velocity_curl": (0.0, 0.0, -1.0),
+    "signal_velocity": (0.0, 1.0, -1.0),
+    "sound_speed": (0.0, 1.0, -1.0),
+}
+"""The (U_M, U_L, U_t) exponents of fields output.fields may add (they keep their state names); others
+(alpha, omega, ...) are dimensionless or written as such."""
+
 _UNITS_NOTE = ("warp_sph runs in code units (it has no physical unit system): every base unit is written as 1 cgs "
                "unit, so yt shows code lengths as cm, masses as g and times as s; pass units_override to yt.load "
                "to give them physical values")
@@ -101,7 +113,7 @@ def snapshot_path(run_dir: str | os.PathLike, index: int) -> Path:
 
 
 def _exponents(name: str, gamma: float) -> tuple[float, float, float]:
-    exponents = FIELD_NAMES[name][1] if name in FIELD_NAMES else None
+    exponents = FIELD_NAMES[name][1] if name in FIELD_NAMES else EXTRA_EXPONENTS.get(name)
     if exponents is not None:
         return exponents
     if name == "entropy":  # P / rho^gamma: M^(1 - gamma) L^(3 gamma - 1) t^-2

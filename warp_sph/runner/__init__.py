@@ -48,6 +48,7 @@ from ..simulation import NonFiniteStateError, Simulation
 from .preflight import (
     SetupError,
     build_simulation,
+    check_output_fields,
     check_writable,
     config_header,
     default_output_directory,
@@ -204,6 +205,7 @@ def write_run(sim: Simulation, directory: str | Path, t_end: float | None = None
 def _write_run_locked(sim, config, directory, t_end, interval, overwrite, max_steps, log, progress, checkpoints):
     from ..io.run_directory import RunDirectory
 
+    check_output_fields(sim, config.output)  # before anything is written
     run_dir = RunDirectory(directory, overwrite=overwrite)
     data = config.to_dict() if isinstance(config, Config) else to_dict(config)
     data.setdefault("time", {})["t_end"] = float(t_end)

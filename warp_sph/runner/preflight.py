@@ -114,7 +114,22 @@ def build_simulation(config, device, keep_last_good: bool, comm=None):
     except ValueError as err:
         raise SetupError(str(err)) from err
     check_neighbours(sim, config)
+    check_output_fields(sim, config.output)
     return sim, scene
+
+
+def check_output_fields(sim, output) -> None:
+    """output.fields must name fields this run allocates (which depends on the enabled physics)."""
+    allowed = sim.output_field_names()
+    missing = [name for name in output.fields if name not in allowed]
+    if missing:
+        import difflib
+
+        near = difflib.get_close_matches(missing[0], allowed, n=1)
+        hint = f"did you mean {near[0]!r}? " if near else ""
+        raise ConfigError("output.fields", list(output.fields), (
+            f"this run has no field {missing[0]!r} to write ({hint}the fields this run can add to its snapshots: "
+            f"{', '.join(allowed)}; others need the physics that computes them)"))
 
 
 def open_resume(config: Config, resume, output_directory, write_output: bool, overwrite: bool, comm=None):

@@ -305,7 +305,8 @@ class RunRecorder:
             return  # e.g. resumed with --max-steps already reached: this time is on disk
         totals = None
         if self.run_dir is not None:
-            positions, fields = s.snapshot()  # this process's particles (all of them in one process)
+            # This process's particles (all of them in one process).
+            positions, fields = s.snapshot(self.output.fields)
             self.run_dir.write_snapshot(self.snapshots, s.time, positions, fields)
             if "hdf5" in self.output.formats:
                 write_hdf5_snapshot(self.run_dir.path, self.snapshots, s, self.config, positions, fields)
