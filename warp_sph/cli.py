@@ -5,7 +5,7 @@
     mpiexec -n 4 warp-sph run CONFIG ...          the same run on 4 processes (warp_sph.parallel)
     warp-sph check CONFIG [--set KEY=VALUE]...     validate, print the resolved config and what it compiles
     warp-sph scenes                                 list the scene types
-    warp-sph plot RUN_DIR [--field F] [--snapshots all|last|few|I,J] [--movie] [--out DIR]
+    warp-sph plot RUN_DIR [--field F] [--snapshots all|last|few|I,J] [--movie] [--log] [--out DIR]
                           [--map slice|column] [--pixels N]
                                                     PNGs (and a GIF) of a run directory (needs matplotlib)
     warp-sph docs [--out FILE] [--check]            regenerate docs/config_reference.md from the schema
@@ -84,6 +84,8 @@ def _parser() -> argparse.ArgumentParser:
                       help="3D maps: the cross section through the middle of the box (default) or the column "
                            "integral along z")
     plot.add_argument("--pixels", type=int, default=512, help="map pixels along the longer side (default 512)")
+    plot.add_argument("--log", action="store_true",
+                      help="a logarithmic colour scale for the maps (the field must be positive)")
 
     docs = sub.add_parser("docs", help="regenerate docs/config_reference.md from the config schema")
     docs.add_argument("--out", default="docs/config_reference.md", help="file to write; - prints it")
@@ -161,7 +163,8 @@ def _plot(args) -> int:
         if args.pixels < 16:
             raise PlotError(f"--pixels {args.pixels}: must be >= 16")
         summary = plot_run(args.run_dir, field=args.field, snapshots=args.snapshots, movie=args.movie,
-                           out=args.out, fps=args.fps, map_mode=args.map_mode, pixels=args.pixels)
+                           out=args.out, fps=args.fps, map_mode=args.map_mode, pixels=args.pixels,
+                           log_scale=args.log)
     except (PlotError, MissingDependencyError) as err:
         print(f"warp-sph: error: {err}", file=sys.stderr)
         return EXIT_BAD_CONFIG

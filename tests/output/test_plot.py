@@ -174,6 +174,26 @@ def test_2d_map_is_the_sph_interpolant_over_the_whole_box(kh_run):
     assert "density" in fig.axes[1].get_ylabel()
 
 
+def test_log_colour_scale(kh_run, tmp_path):
+    from matplotlib.colors import LogNorm
+
+    fig = map_figure(kh_run, -1, "density", log=True)
+    (image,) = fig.axes[0].get_images()
+    assert isinstance(image.norm, LogNorm)
+    low, high = image.norm.vmin, image.norm.vmax
+    assert 0.0 < low < high and low == pytest.approx(1.0, rel=0.05) and high == pytest.approx(2.0, rel=0.05)
+    assert not isinstance(map_figure(kh_run, -1, "density").axes[0].get_images()[0].norm, LogNorm)
+    rc, stdout, err = run_cli("plot", str(kh_run), "--log", "--out", str(tmp_path / "log"), "--pixels", "64")
+    assert rc == 0, err
+    assert_png(tmp_path / "log" / "density_00000.png")
+    # A field with values <= 0 is refused before anything is written, naming it.
+    rc, _, err = run_cli("plot", str(kh_run), "--log", "--field", "velocity_x", "--out", str(tmp_path / "bad"))
+    assert rc == 2 and "--log" in err and "'velocity_x'" in err and "<= 0" in err
+    assert not list((tmp_path / "bad").glob("*.png"))
+    with pytest.raises(PlotError, match="log"):
+        map_figure(kh_run, -1, "velocity_x", log=True)
+
+
 def test_3d_slice_and_column_maps(tmp_path):
     out = tmp_path / "sedov"
     rc, _, err = run_cli("run", str(REPO / "configs" / "sedov_3d.toml"), "--out", str(out), "--quiet",

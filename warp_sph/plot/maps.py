@@ -143,14 +143,31 @@ def map_size(extent) -> tuple[float, float]:
     return (6.4, 4.6 * aspect + 0.8)
 
 
+def check_positive(snap: Snapshot, field: str, dimension: int) -> None:
+    """A log colour scale needs a positive field: PlotError naming the field, the snapshot and its minimum."""
+    values = field_values(snap.fields, field, dimension)
+    low = float(np.nanmin(values)) if values.size else 1.0
+    if not low > 0.0:
+        raise PlotError(f"--log: {field!r} has values <= 0 (minimum {low:.6g} at t = {snap.time:.6g}): a logarithmic "
+                        f"colour scale needs a positive field; drop --log or choose another --field")
+
+
+def positive_limits(values) -> tuple[float, float] | None:
+    """(min, max) of the finite positive values (a log scale's range), None if there are none."""
+    values = np.asarray(values, dtype=np.float64)
+    values = values[np.isfinite(values) & (values > 0.0)]
+    return (float(values.min()), float(values.max())) if values.size else None
+
+
 def draw_map(fig, run: RunData, index: int, field: str = "density", limits: tuple[float, float] | None = None,
              frame: MapFrame | None = None, *, mode: str = "slice", pixels=DEFAULT_PIXELS, rendered=None,
-             device=None) -> dict:
+             device=None, log: bool = False) -> dict:
     """A map of ``field`` (2D; 3D: the slice through the middle of the box, or with ``mode="column"``
     the column integral along z) of snapshot ``index``, rendered by SPH interpolation.
 
-    ``rendered`` (a :class:`RenderedSnapshot`) skips reading and rendering the snapshot. The
-    frozen particles' region (where they hold at least half of the interpolant) is hatched.
+    ``rendered`` (a :class:`RenderedSnapshot`) skips reading and rendering the snapshot. ``log``: a
+    logarithmic colour scale (PlotError for a field with values <= 0; pixels no particle reaches, where
+    an unnormalised density is 0, are drawn as those with no value). The frozen particles' region (where they hold at least half of the interpolant) is hatched.
     Returns ``{"time", "index", "particles", "field", "mode", "slice_z", "extent", "pixels",
     "frozen_particles", "image", "frozen_share"}`` (image: the :class:`RenderedMap`; frozen_share
     the frozen particles' fraction of sum V W per pixel, None without frozen particles).
@@ -159,13 +176,23 @@ def draw_map(fig, run: RunData, index: int, field: str = "density", limits: tupl
     ax = fig.add_subplot()
     frame = frame or map_frame(run, [index], mode)
     if rendered is None:
-        rendered = render_snapshot(run, run.snapshot(index), field, frame, pixels, device=device)
+        snap = run.snapshot(index)
+        if log:
+            check_positive(snap, field, run.dimension)
+        rendered = render_snapshot(run, snap, field, frame, pixels, device=device)
     image, share = rendered.image, rendered.frozen_share
+    if log and limits is None:
+        limits = positive_limits(image.values)
     vmin, vmax = limits if limits is not None else (None, None)
     import matplotlib
+    from matplotlib.colors import LogNorm, Normalize
 
     cmap = matplotlib.colormaps["viridis"].with_extremes(bad="0.85")  # pixels no particle reaches
-    shown = ax.imshow(image.values, origin="lower", extent=image.extent, cmap=cmap, vmin=vmin, vmax=vmax,
+    values = image.values
+    if log:
+        values = np.where(values > 0.0, values, np.nan)  # a density's empty pixels: no value, not a colour
+    norm = (LogNorm if log else Normalize)(vmin=vmin, vmax=vmax)
+    shown = ax.imshow(values, origin="lower", extent=image.extent, cmap=cmap, norm=norm,
                       interpolation="nearest", aspect="equal")
     shown.set_gid("map")
     frozen_count = rendered.frozen_particles
@@ -195,11 +222,13 @@ def draw_map(fig, run: RunData, index: int, field: str = "density", limits: tupl
             "frozen_share": share}
 
 
-def map_figure(run, index: int = -1, field: str = "density", mode: str = "slice", pixels=DEFAULT_PIXELS):
-    """A matplotlib Figure of the map (3D: mid-z slice, or ``mode="column"``) of one snapshot."""
+def map_figure(run, index: int = -1, field: str = "density", mode: str = "slice", pixels=DEFAULT_PIXELS,
+               log: bool = False):
+    """A matplotlib Figure of the map (3D: mid-z slice, or ``mode="column"``) of one snapshot (``log``: a
+    logarithmic colour scale)."""
     run = as_run_data(run)
     index %= len(run.entries)
     frame = map_frame(run, [index], mode)
     fig = new_figure(map_size(frame.extent))
-    fig.warp_sph_info = draw_map(fig, run, index, field, frame=frame, pixels=pixels)
+    fig.warp_sph_info = draw_map(fig, run, index, field, frame=frame, pixels=pixels, log=log)
     return fig

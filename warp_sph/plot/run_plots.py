@@ -12,7 +12,16 @@ import numpy as np
 from ..io.run_directory import PLOT_DIR
 from .common import PlotError, RunData, field_values, load_run, merge_limits, require_matplotlib, require_pillow
 from .kh_mode import KH_SIZE, draw_kh_mode, kh_mode_series
-from .maps import DEFAULT_PIXELS, MAP_MODES, draw_map, map_frame, map_size, render_snapshot
+from .maps import (
+    DEFAULT_PIXELS,
+    MAP_MODES,
+    check_positive,
+    draw_map,
+    map_frame,
+    map_size,
+    positive_limits,
+    render_snapshot,
+)
 from .profiles_1d import PROFILE_FIELDS, PROFILE_SIZE, draw_profiles, profile_limits
 from .radial import RADIAL_SCENES, draw_radial_profiles, radial_limits, radial_profiles, radial_spec
 from .totals import TOTALS_SIZE, draw_totals
@@ -80,6 +89,7 @@ def plot_run(
     map_mode: str = "slice",
     pixels=DEFAULT_PIXELS,
     device=None,
+    log_scale: bool = False,
 ) -> dict:
     """Write the PNGs (and with ``movie``, a GIF of the maps or 1D profiles) of a run directory.
 
@@ -89,6 +99,8 @@ def plot_run(
     ``l1_density``), ``radial`` (one dict per radial-profile picture: ``index``, ``time``, ``file``,
     ``l1`` per panel), ``kh_mode`` (the M(t) PNG or None) and ``kh_series`` ((times, M) or None),
     ``totals`` (the totals PNG or None), ``movie`` (the GIF or None) and ``files`` (every file written).
+    ``log_scale``: a logarithmic colour scale for the maps (2D and 3D runs; a field with values <= 0 is a
+    PlotError before anything is written).
     """
     Figure = require_matplotlib()
     if movie:
@@ -101,6 +113,11 @@ def plot_run(
     field_values(run.snapshot(indices[0]).fields, field, run.dimension)
     if map_mode not in MAP_MODES:
         raise PlotError(f"--map {map_mode!r}: choose one of {', '.join(MAP_MODES)}")
+    if log_scale and run.dimension == 1:
+        raise PlotError("--log: the log colour scale is for the maps of 2D and 3D runs; a 1D run draws profiles")
+    if log_scale:
+        for i in indices:  # every snapshot drawn, before anything is written
+            check_positive(run.snapshot(i), field, run.dimension)
     out_dir.mkdir(parents=True, exist_ok=True)
     output = _Output(out_dir, dpi, log)
 
@@ -126,7 +143,8 @@ def plot_run(
         colour: dict = {}
         for i in indices:
             r = render_snapshot(run, run.snapshot(i), field, frame, pixels, device=device)
-            merge_limits(colour, "map", r.image.values)
+            merge_limits(colour, "map", r.image.values if not log_scale else
+                         [v for v in positive_limits(r.image.values) or ()])
             r.image = dataclasses.replace(r.image, values=r.image.values.astype(np.float32),
                                           weights=r.image.weights.astype(np.float32))
             rendered[i] = r
@@ -134,7 +152,7 @@ def plot_run(
         fig = Figure(figsize=map_size(frame.extent), layout="constrained")
 
         def draw(i):
-            info = draw_map(fig, run, i, field, limits, frame, rendered=rendered.pop(i))
+            info = draw_map(fig, run, i, field, limits, frame, rendered=rendered.pop(i), log=log_scale)
             return {"particles": info["particles"], "time": info["time"]}
 
     writer = None
@@ -188,6 +206,7 @@ def plot_run(
         "kinds": kinds,
         "config_error": run.config_error,
         "field": field,
+        "log_scale": bool(log_scale),
         "exact_solution": run.exact_solution is not None,
         "frames": frames,
         "radial": radial,
