@@ -9,6 +9,7 @@
         snap["density"]                # point arrays; vectors (N, d) ("velocity")
     run[-1].fields                     # the last snapshot's arrays as a dict
     run.totals()                       # totals.csv as a dict of arrays
+    run.statistics()                   # statistics.csv (the statistics log) as a dict of arrays
     run.config, run.metadata, run.domain
 
 ``pyvista.read("sim.pvd")`` returns the first time step only (pyvista's PVD reader starts at
@@ -189,7 +190,15 @@ class RunSeries(Sequence):
 
     def totals(self) -> dict[str, np.ndarray] | None:
         """The columns of totals.csv as float arrays, or None if the run has none."""
-        path = self.path / "totals.csv"
+        return self._columns("totals.csv")
+
+    def statistics(self) -> dict[str, np.ndarray] | None:
+        """The columns of statistics.csv (the statistics log, finer than the snapshots: output.log_interval)
+        as float arrays, or None if the run has none."""
+        return self._columns("statistics.csv")
+
+    def _columns(self, name: str) -> dict[str, np.ndarray] | None:
+        path = self.path / name
         if not path.is_file():
             return None
         with open(path, newline="", encoding="utf-8") as f:

@@ -375,8 +375,8 @@ SCENE_RUNS = {
     "polytrope.toml": (["scene.resolution=8"], {"density_slice", "radial"}),
     "kelvin_helmholtz.toml": (["scene.resolution=16"], {"density", "kh_mode"}),
     "rayleigh_taylor.toml": (["scene.resolution=16"], {"density"}),
-    "hydrostatic_atmosphere.toml": (["scene.resolution=24"], {"density"}),
-    "evrard.toml": (["scene.resolution=8"], {"density_slice"}),
+    "hydrostatic_atmosphere.toml": (["scene.resolution=24"], {"density", "height"}),
+    "evrard.toml": (["scene.resolution=8"], {"density_slice", "energies"}),
 }
 
 
@@ -391,9 +391,9 @@ def test_cli_plot_picks_the_plots_by_scene(config, tmp_path):
     assert rc == 0, err
     rc, stdout, err = run_cli("plot", str(out), "--pixels", "96")
     assert rc == 0, err
-    expected = {"totals.png"} | {f"{stem}_{i:05d}.png" for stem in stems - {"kh_mode"} for i in (0, 1)}
-    if "kh_mode" in stems:
-        expected.add("kh_mode.png")
+    single = {"kh_mode", "energies"}  # one picture of the whole run
+    expected = {"totals.png"} | {f"{stem}_{i:05d}.png" for stem in stems - single for i in (0, 1)}
+    expected |= {f"{stem}.png" for stem in stems & single}
     written = {p.name for p in (out / "plots").iterdir()}
     assert written == expected
     for name in written:

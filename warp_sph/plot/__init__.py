@@ -24,6 +24,11 @@ What is drawn depends on the scene (config.toml) and the dimension:
   pre-shock (1 + t/r)^(d-1)), radial velocity, pressure; Gresho: v_phi and pressure; polytrope:
   density and pressure against Lane-Emden n = 1). Particles are dots, binned means a line with
   markers, the exact solution a black line.
+* ``hydrostatic_atmosphere`` (1D and 2D): also ``height_NNNNN.png``, density, pressure and vertical
+  velocity against the height over the isothermal equilibrium rho0 exp(-y/H), P = rho c^2, at rest.
+* ``evrard``: also ``energies.png``, the kinetic, thermal, potential and total energy against time
+  (from statistics.csv where the run has it, else totals.csv) over the 1D reference of
+  :func:`warp_sph.analysis.self_gravity.evrard_reference_1d`.
 * ``kelvin_helmholtz``: also ``kh_mode.png``, the McNally et al. (2012) mode amplitude M(t) of
   every snapshot on a log axis, over the reference points of their Fig. 4.
 * Always: ``totals.png``, the conserved totals of ``totals.csv`` over time.
@@ -40,7 +45,7 @@ pillow, which matplotlib itself depends on. Only ``matplotlib.figure.Figure`` is
 pyplot, so plotting never changes the caller's matplotlib backend. Rendering uses Warp on its
 default device (the CPU without a GPU).
 
-Modules, one per figure kind: profiles_1d.py, maps.py, radial.py, kh_mode.py, totals.py; common.py
+Modules, one per figure kind: profiles_1d.py, maps.py, radial.py, kh_mode.py, evrard.py, totals.py; common.py
 (RunData, the errors, labels and limits they share); run_plots.py (plot_run: which figures a run gets).
 """
 
@@ -92,6 +97,12 @@ from .kh_mode import (
     kh_mode_figure,
     kh_mode_series,
 )
+from .evrard import (
+    EVRARD_SIZE,
+    draw_evrard_energies,
+    evrard_energies,
+    evrard_figure,
+)
 from .totals import (
     TOTALS_SIZE,
     draw_totals,
@@ -106,11 +117,15 @@ from .run_plots import (
 # Every figure kind's public names, as `from warp_sph.plot import ...` found them in the one module.
 __all__ = [
     "DEFAULT_PIXELS",
+    "draw_evrard_energies",
     "draw_kh_mode",
     "draw_map",
     "draw_profiles",
     "draw_radial_profiles",
     "draw_totals",
+    "evrard_energies",
+    "evrard_figure",
+    "EVRARD_SIZE",
     "exact_solution",
     "field_label",
     "field_values",

@@ -112,6 +112,9 @@ class RunData:
     def totals(self) -> dict[str, np.ndarray] | None:
         return self.series.totals()
 
+    def statistics(self) -> dict[str, np.ndarray] | None:
+        return self.series.statistics()
+
     @property
     def live_domain(self) -> tuple[float, float] | None:
         """[x_min, x_max] of the live particles of a riemann_1d run."""

@@ -1,5 +1,6 @@
-"""Radial profiles of the sedov, noh, gresho and polytrope scenes against their analytic solutions:
-particles as dots, binned means, the exact solution a black line."""
+"""Radial profiles of the sedov, noh, gresho and polytrope scenes against their analytic solutions, and
+the height profile of the hydrostatic atmosphere against its equilibrium: particles as dots, binned
+means, the exact solution a black line."""
 
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ import numpy as np
 from ..run_series import Snapshot
 from .common import LABELS, RunData, as_run_data, frozen_mask, merge_limits, new_figure, padded
 
-RADIAL_SCENES = ("sedov", "noh", "gresho", "polytrope")
+RADIAL_SCENES = ("sedov", "noh", "gresho", "polytrope", "hydrostatic_atmosphere")
 
 
 @dataclass
@@ -39,6 +40,13 @@ class RadialSpec:
     breaks: Callable[[float], list[float]] = dataclass_field(default=lambda t: [])
     """Radii where the solution jumps or kinks at time t (shocks, the Gresho bands, a star's
     surface): the drawn line is sampled on both sides of each, so a peak is drawn at its height."""
+    coordinate: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]] | None = None
+    """positions (N, d) -> (the profile's coordinate (N,), its unit vectors (N, d)); None: the distance
+    from `centre` (minimum image in `box`) and the radial unit vectors."""
+    axis: str = "r"
+    """The coordinate's name on the x axis."""
+    stem: str = "radial"
+    """The pictures' file names: STEM_NNNNN.png."""
 
 
 def _radial_velocity(snap: Snapshot, r: np.ndarray, unit: np.ndarray) -> np.ndarray:
@@ -55,7 +63,8 @@ def _scalar(name: str):
 
 
 def radial_spec(run: RunData) -> RadialSpec | None:
-    """The radial profiles of a sedov, noh, gresho or polytrope run (None for other scenes)."""
+    """The radial profiles of a sedov, noh, gresho or polytrope run, the height profile of a
+    hydrostatic_atmosphere run (None for other scenes)."""
     config = run.config
     if config is None or config.scene_type not in RADIAL_SCENES:
         return None
@@ -106,6 +115,8 @@ def radial_spec(run: RunData) -> RadialSpec | None:
                          lambda r, t: gresho_azimuthal_velocity(r)),
              RadialPanel("pressure", pressure_label, _scalar("pressure"), lambda r, t: gresho_pressure_profile(r))],
             "Gresho-Chan vortex (steady: the initial profile)", breaks=lambda t: [0.2, 0.4])
+    if kind == "hydrostatic_atmosphere":
+        return _atmosphere_spec(config, density_label, pressure_label)
     from ..analysis.self_gravity import LaneEmden1
 
     G = config.physics.gravity.G if config.physics.gravity is not None else 1.0
@@ -117,6 +128,32 @@ def radial_spec(run: RunData) -> RadialSpec | None:
          RadialPanel("radial_velocity", vr_label, _radial_velocity, lambda r, t: np.zeros_like(r))],
         f"Lane-Emden n = 1, M = {s.mass:g}, R = {s.radius:g}, G = {G:g} (K = {star.K:.4g})",
         breaks=lambda t: [s.radius])
+
+
+def _atmosphere_spec(config, density_label: str, pressure_label: str) -> RadialSpec:
+    """The isothermal atmosphere rho0 exp(-y / H), P = rho c^2, at rest (scenes/hydrostatic_atmosphere.py),
+    against the height y (the last axis, along which gravity pulls) over the gas column 0 <= y <= height."""
+    s = config.scene
+    d = s.dimension
+    g0 = -float(config.physics.gravity.g[d - 1])
+    scale = s.sound_speed**2 / g0
+
+    def height(positions):
+        unit = np.zeros((len(positions), d))
+        unit[:, d - 1] = 1.0
+        return positions[:, d - 1].astype(np.float64), unit
+
+    def density(y, t):
+        return s.density * np.exp(-np.asarray(y, dtype=np.float64) / scale)
+
+    return RadialSpec(
+        np.zeros(d), None, s.height,
+        [RadialPanel("density", density_label, _scalar("density"), density),
+         RadialPanel("pressure", pressure_label, _scalar("pressure"), lambda y, t: density(y, t) * s.sound_speed**2),
+         RadialPanel("vertical_velocity", r"vertical velocity $v_y$" if d == 2 else "velocity $v$", _radial_velocity,
+                     lambda y, t: np.zeros_like(y))],
+        f"isothermal equilibrium rho0 exp(-y/H), P = rho c^2: rho0 = {s.density:g}, c = {s.sound_speed:g}, "
+        f"H = c^2/g0 = {scale:.4g}", coordinate=height, axis="height y" if d == 2 else "height x", stem="height")
 
 
 def _radial_bins(particle_count: int, dimension: int) -> int:
@@ -137,15 +174,18 @@ def radial_profiles(run: RunData, index: int, spec: RadialSpec | None = None) ->
         return None
     snap = run.snapshot(index)
     d = len(spec.centre)
-    offsets = snap.positions[:, :d] - spec.centre
-    if spec.box is not None:
-        offsets = offsets - spec.box * np.round(offsets / spec.box)
-    r = np.linalg.norm(offsets, axis=1)
-    unit = np.divide(offsets, r[:, None], out=np.zeros_like(offsets), where=r[:, None] > 0.0)
+    if spec.coordinate is not None:
+        r, unit = spec.coordinate(snap.positions[:, :d])
+    else:
+        offsets = snap.positions[:, :d] - spec.centre
+        if spec.box is not None:
+            offsets = offsets - spec.box * np.round(offsets / spec.box)
+        r = np.linalg.norm(offsets, axis=1)
+        unit = np.divide(offsets, r[:, None], out=np.zeros_like(offsets), where=r[:, None] > 0.0)
     live = ~frozen_mask(snap)
     bins = _radial_bins(int(live.sum()), d)
     valid = spec.valid_radius(snap.time)
-    r_exact = [np.linspace(spec.r_max * 1e-4, spec.r_max, 1000)]
+    r_exact = [np.linspace(spec.r_max * 1e-4 if spec.coordinate is None else 0.0, spec.r_max, 1000)]
     for b in spec.breaks(snap.time):
         if 0.0 < b < spec.r_max:
             r_exact.append(b * np.array([1.0 - 1e-9, 1.0, 1.0 + 1e-9]))
@@ -163,7 +203,8 @@ def radial_profiles(run: RunData, index: int, spec: RadialSpec | None = None) ->
                               "bin_count": bin_count, "exact_r": r_exact if exact is not None else None,
                               "exact": None if exact is None else np.asarray(exact, dtype=np.float64), "l1": l1}
     return {"time": snap.time, "index": index, "r": r, "live": live, "panels": panels, "r_max": spec.r_max,
-            "valid_radius": valid, "solution": spec.solution, "particles": int(live.sum())}
+            "valid_radius": valid, "solution": spec.solution, "particles": int(live.sum()), "axis": spec.axis,
+            "stem": spec.stem}
 
 
 def draw_radial_profiles(fig, run: RunData, index: int, limits: dict | None = None,
@@ -199,7 +240,7 @@ def draw_radial_profiles(fig, run: RunData, index: int, limits: dict | None = No
         if limits and name in limits:
             ax.set_ylim(*limits[name])
         ax.grid(alpha=0.3)
-    axes[-1].set_xlabel("r")
+    axes[-1].set_xlabel(data.get("axis", "r"))
     axes[-1].set_xlim(0.0, data["r_max"])
     axes[0].legend(loc="best", fontsize="small", markerscale=2)
     fig.suptitle(f"{run.name}: t = {data['time']:.4g}, {data['particles']} particles\n{data['solution']}",

@@ -11,6 +11,7 @@ import numpy as np
 
 from ..io.run_directory import PLOT_DIR
 from .common import PlotError, RunData, field_values, load_run, merge_limits, require_matplotlib, require_pillow
+from .evrard import EVRARD_SIZE, draw_evrard_energies
 from .kh_mode import KH_SIZE, draw_kh_mode, kh_mode_series
 from .maps import (
     DEFAULT_PIXELS,
@@ -49,14 +50,15 @@ def select_snapshots(spec: str, count: int) -> list[int]:
 
 
 def plot_kinds(run: RunData) -> list[str]:
-    """What `warp-sph plot` draws for this run: "profiles" (1D), "maps", "radial", "kh_mode", "totals"."""
-    if run.dimension == 1:
-        return ["profiles", "totals"]
-    kinds = ["maps"]
+    """What `warp-sph plot` draws for this run: "profiles" (1D), "maps", "radial" (also the atmosphere's
+    height profile), "kh_mode", "evrard", "totals"."""
+    kinds = ["profiles"] if run.dimension == 1 else ["maps"]
     if run.scene_type in RADIAL_SCENES and run.config is not None:
         kinds.append("radial")
     if run.scene_type == "kelvin_helmholtz":
         kinds.append("kh_mode")
+    if run.scene_type == "evrard" and run.config is not None:
+        kinds.append("evrard")
     return kinds + ["totals"]
 
 
@@ -98,7 +100,7 @@ def plot_run(
     1D profile picture: ``index``, ``time``, ``file``, ``particles`` and, in 1D, ``exact`` and
     ``l1_density``), ``radial`` (one dict per radial-profile picture: ``index``, ``time``, ``file``,
     ``l1`` per panel), ``kh_mode`` (the M(t) PNG or None) and ``kh_series`` ((times, M) or None),
-    ``totals`` (the totals PNG or None), ``movie`` (the GIF or None) and ``files`` (every file written).
+    ``evrard`` (the energies PNG of an evrard run or None), ``totals`` (the totals PNG or None), ``movie`` (the GIF or None) and ``files`` (every file written).
     ``log_scale``: a logarithmic colour scale for the maps (2D and 3D runs; a field with values <= 0 is a
     PlotError before anything is written).
     """
@@ -183,7 +185,7 @@ def plot_run(
         fig = Figure(figsize=(6.4, 2.3 * len(spec.panels) + 1.0), layout="constrained")
         for data in datas:
             draw_radial_profiles(fig, run, data["index"], limits, data=data)
-            path = output.save(fig, f"radial_{data['index']:05d}.png")
+            path = output.save(fig, f"{data['stem']}_{data['index']:05d}.png")
             radial.append({"index": data["index"], "time": data["time"], "file": path,
                            "l1": {name: p["l1"] for name, p in data["panels"].items()}})
 
@@ -193,6 +195,12 @@ def plot_run(
         kh_series = kh_mode_series(run)
         draw_kh_mode(fig, run, kh_series)
         kh_path = output.save(fig, "kh_mode.png")
+
+    evrard_path = None
+    if "evrard" in kinds:
+        fig = Figure(figsize=EVRARD_SIZE, layout="constrained")
+        draw_evrard_energies(fig, run)
+        evrard_path = output.save(fig, "energies.png")
 
     totals_path = None
     totals_fig = Figure(figsize=TOTALS_SIZE, layout="constrained")
@@ -212,6 +220,7 @@ def plot_run(
         "radial": radial,
         "kh_mode": kh_path,
         "kh_series": kh_series,
+        "evrard": evrard_path,
         "totals": totals_path,
         "movie": None if movie_path is None else str(movie_path),
         "files": output.files,
