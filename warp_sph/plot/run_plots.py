@@ -11,8 +11,18 @@ import numpy as np
 
 from ..io.run_directory import PLOT_DIR
 from .common import PlotError, RunData, field_values, load_run, merge_limits, require_matplotlib, require_pillow
+from .evrard import EVRARD_SIZE, draw_evrard_energies
 from .kh_mode import KH_SIZE, draw_kh_mode, kh_mode_series
-from .maps import DEFAULT_PIXELS, MAP_MODES, draw_map, map_frame, map_size, render_snapshot
+from .maps import (
+    DEFAULT_PIXELS,
+    MAP_MODES,
+    check_positive,
+    draw_map,
+    map_frame,
+    map_size,
+    positive_limits,
+    render_snapshot,
+)
 from .profiles_1d import PROFILE_FIELDS, PROFILE_SIZE, draw_profiles, profile_limits
 from .radial import RADIAL_SCENES, draw_radial_profiles, radial_limits, radial_profiles, radial_spec
 from .totals import TOTALS_SIZE, draw_totals
@@ -40,14 +50,15 @@ def select_snapshots(spec: str, count: int) -> list[int]:
 
 
 def plot_kinds(run: RunData) -> list[str]:
-    """What `warp-sph plot` draws for this run: "profiles" (1D), "maps", "radial", "kh_mode", "totals"."""
-    if run.dimension == 1:
-        return ["profiles", "totals"]
-    kinds = ["maps"]
+    """What `warp-sph plot` draws for this run: "profiles" (1D), "maps", "radial" (also the atmosphere's
+    height profile), "kh_mode", "evrard", "totals"."""
+    kinds = ["profiles"] if run.dimension == 1 else ["maps"]
     if run.scene_type in RADIAL_SCENES and run.config is not None:
         kinds.append("radial")
     if run.scene_type == "kelvin_helmholtz":
         kinds.append("kh_mode")
+    if run.scene_type == "evrard" and run.config is not None:
+        kinds.append("evrard")
     return kinds + ["totals"]
 
 
@@ -80,6 +91,7 @@ def plot_run(
     map_mode: str = "slice",
     pixels=DEFAULT_PIXELS,
     device=None,
+    log_scale: bool = False,
 ) -> dict:
     """Write the PNGs (and with ``movie``, a GIF of the maps or 1D profiles) of a run directory.
 
@@ -88,7 +100,9 @@ def plot_run(
     1D profile picture: ``index``, ``time``, ``file``, ``particles`` and, in 1D, ``exact`` and
     ``l1_density``), ``radial`` (one dict per radial-profile picture: ``index``, ``time``, ``file``,
     ``l1`` per panel), ``kh_mode`` (the M(t) PNG or None) and ``kh_series`` ((times, M) or None),
-    ``totals`` (the totals PNG or None), ``movie`` (the GIF or None) and ``files`` (every file written).
+    ``evrard`` (the energies PNG of an evrard run or None), ``totals`` (the totals PNG or None), ``movie`` (the GIF or None) and ``files`` (every file written).
+    ``log_scale``: a logarithmic colour scale for the maps (2D and 3D runs; a field with values <= 0 is a
+    PlotError before anything is written).
     """
     Figure = require_matplotlib()
     if movie:
@@ -101,6 +115,11 @@ def plot_run(
     field_values(run.snapshot(indices[0]).fields, field, run.dimension)
     if map_mode not in MAP_MODES:
         raise PlotError(f"--map {map_mode!r}: choose one of {', '.join(MAP_MODES)}")
+    if log_scale and run.dimension == 1:
+        raise PlotError("--log: the log colour scale is for the maps of 2D and 3D runs; a 1D run draws profiles")
+    if log_scale:
+        for i in indices:  # every snapshot drawn, before anything is written
+            check_positive(run.snapshot(i), field, run.dimension)
     out_dir.mkdir(parents=True, exist_ok=True)
     output = _Output(out_dir, dpi, log)
 
@@ -126,7 +145,8 @@ def plot_run(
         colour: dict = {}
         for i in indices:
             r = render_snapshot(run, run.snapshot(i), field, frame, pixels, device=device)
-            merge_limits(colour, "map", r.image.values)
+            merge_limits(colour, "map", r.image.values if not log_scale else
+                         [v for v in positive_limits(r.image.values) or ()])
             r.image = dataclasses.replace(r.image, values=r.image.values.astype(np.float32),
                                           weights=r.image.weights.astype(np.float32))
             rendered[i] = r
@@ -134,7 +154,7 @@ def plot_run(
         fig = Figure(figsize=map_size(frame.extent), layout="constrained")
 
         def draw(i):
-            info = draw_map(fig, run, i, field, limits, frame, rendered=rendered.pop(i))
+            info = draw_map(fig, run, i, field, limits, frame, rendered=rendered.pop(i), log=log_scale)
             return {"particles": info["particles"], "time": info["time"]}
 
     writer = None
@@ -165,7 +185,7 @@ def plot_run(
         fig = Figure(figsize=(6.4, 2.3 * len(spec.panels) + 1.0), layout="constrained")
         for data in datas:
             draw_radial_profiles(fig, run, data["index"], limits, data=data)
-            path = output.save(fig, f"radial_{data['index']:05d}.png")
+            path = output.save(fig, f"{data['stem']}_{data['index']:05d}.png")
             radial.append({"index": data["index"], "time": data["time"], "file": path,
                            "l1": {name: p["l1"] for name, p in data["panels"].items()}})
 
@@ -175,6 +195,12 @@ def plot_run(
         kh_series = kh_mode_series(run)
         draw_kh_mode(fig, run, kh_series)
         kh_path = output.save(fig, "kh_mode.png")
+
+    evrard_path = None
+    if "evrard" in kinds:
+        fig = Figure(figsize=EVRARD_SIZE, layout="constrained")
+        draw_evrard_energies(fig, run)
+        evrard_path = output.save(fig, "energies.png")
 
     totals_path = None
     totals_fig = Figure(figsize=TOTALS_SIZE, layout="constrained")
@@ -188,11 +214,13 @@ def plot_run(
         "kinds": kinds,
         "config_error": run.config_error,
         "field": field,
+        "log_scale": bool(log_scale),
         "exact_solution": run.exact_solution is not None,
         "frames": frames,
         "radial": radial,
         "kh_mode": kh_path,
         "kh_series": kh_series,
+        "evrard": evrard_path,
         "totals": totals_path,
         "movie": None if movie_path is None else str(movie_path),
         "files": output.files,
