@@ -10,6 +10,7 @@ from warp_sph.validation import (
     azimuthal_velocity,
     convergence_orders,
     l1_error,
+    mass_radius,
     peak_radius,
     radial_distance,
     radial_profile,
@@ -87,6 +88,22 @@ def test_threshold_radius_finds_a_noh_like_shock_despite_a_central_dip():
     # linear interpolation between bin centres
     assert threshold_radius([0.0, 1.0, 2.0], [16.0, 12.0, 4.0], 10.0) == pytest.approx(1.25)
     assert math.isnan(threshold_radius([0.0, 1.0], [1.0, 2.0], 10.0))
+
+
+def test_mass_radius_is_the_radius_of_the_ambient_ball_of_the_selected_mass():
+    # a 3D lattice of unit density: the particles within R hold the mass of the ball of radius R
+    n = 64
+    axis = (np.arange(n) + 0.5) / n - 0.5
+    x = np.stack(np.meshgrid(axis, axis, axis, indexing="ij"), axis=-1).reshape(-1, 3)
+    r = np.linalg.norm(x, axis=1)
+    masses = np.full(len(r), 1.0 / n**3)
+    assert mass_radius(masses, r < 0.3, 1.0, 3) == pytest.approx(0.3, rel=0.01)
+    assert mass_radius(masses, r < 0.3, 8.0, 3) == pytest.approx(0.15, rel=0.01)
+    assert mass_radius([2.0 * math.pi], [True], 2.0, 2) == pytest.approx(1.0)
+    assert mass_radius([1.0, 3.0], [False, True], 1.5, 1) == pytest.approx(1.0)
+    assert mass_radius([1.0], [False], 1.0, 2) == 0.0
+    with pytest.raises(ValueError):
+        mass_radius([1.0], [True], 1.0, 4)
 
 
 def test_azimuthal_velocity_of_a_rigid_rotation():

@@ -10,8 +10,11 @@ Definitions used in every report:
   particle values in it (empty bins are NaN).
 * Shock radius from a peak (Sedov): the centre of the bin with the largest binned value, refined
   by the vertex of the parabola through it and its two neighbours (clipped to +- half a bin).
-* Shock radius from a threshold (Noh): the outermost radius where the binned profile falls from
-  >= threshold to < threshold going outwards, linearly interpolated between the two bin centres.
+* Shock radius from a threshold (Noh; the Sedov front): the outermost radius where the binned profile
+  falls from >= threshold to < threshold going outwards, linearly interpolated between the two bin centres.
+* Shocked-mass radius (Sedov): the radius of the d-ball of ambient density that holds the mass of the
+  particles selected as shocked (their entropy above half the current post-shock entropy). No bins:
+  it counts particles, so it does not move with the width of a smeared shock.
 """
 
 from __future__ import annotations
@@ -25,6 +28,7 @@ __all__ = [
     "azimuthal_velocity",
     "convergence_orders",
     "l1_error",
+    "mass_radius",
     "peak_radius",
     "radial_distance",
     "radial_profile",
@@ -132,6 +136,21 @@ def threshold_radius(centres, profile, threshold: float) -> float:
     p0, p1 = p[k], p[k + 1]
     frac = (p0 - threshold) / (p0 - p1) if p0 != p1 else 0.5
     return float(c[k] + frac * (c[k + 1] - c[k]))
+
+
+def mass_radius(masses, selected, density: float, dimension: int) -> float:
+    """Radius of the d-ball (d = 1: the half-length of a slab of unit cross-section) of uniform `density`
+    whose mass is that of the selected particles: (M / (density * V_d(1)))^(1/d), V_d(1) = 2, pi, 4 pi / 3."""
+    if dimension not in (1, 2, 3):
+        raise ValueError(f"dimension = {dimension}: 1, 2 or 3")
+    if not density > 0.0:
+        raise ValueError(f"density = {density}: must be > 0")
+    masses = np.asarray(masses, dtype=np.float64).reshape(-1)
+    selected = np.asarray(selected, dtype=bool).reshape(-1)
+    if masses.shape != selected.shape:
+        raise ValueError(f"masses {masses.shape} and selected {selected.shape} differ in shape")
+    unit = {1: 2.0, 2: math.pi, 3: 4.0 * math.pi / 3.0}[dimension]
+    return float((masses[selected].sum() / (density * unit)) ** (1.0 / dimension))
 
 
 def azimuthal_velocity(positions, velocities, centre) -> tuple[np.ndarray, np.ndarray]:

@@ -7,7 +7,7 @@ from functools import partial
 import numpy as np
 
 from ...analysis.sedov import SedovSolution
-from ..metrics import l1_error, peak_radius, radial_distance, radial_profile
+from ..metrics import l1_error, mass_radius, peak_radius, radial_distance, radial_profile, threshold_radius
 from .common import (
     Problem,
     add_orders,
@@ -44,7 +44,10 @@ def validate_sedov(dimension: int = 3, resolutions=None, device=None, quick: boo
     resolutions = tuple(resolutions or settings["resolutions"])
     config = config_path(problem, configs_dir)
     columns = [["shock_radius", "R shock", ".4f"], ["shock_radius_exact", "R exact", ".4f"],
-               ["shock_radius_rel_error", "R rel err", "+.3f"], ["r_max_particle", "R (densest particle)", ".4f"],
+               ["shock_radius_rel_error", "R rel err", "+.3f"],
+               ["front_radius_rel_error", "front rel err", "+.3f"], ["order_front_error", "order", ".2f"],
+               ["mass_radius_rel_error", "R(shocked mass) rel err", "+.3f"],
+               ["r_max_particle", "R (densest particle)", ".4f"],
                ["l1_density", "L1 rho (r<1.2R)", ".3e"], ["order_l1_density", "order", ".2f"],
                ["peak_ratio", "peak/compr. (binned)", ".3f"], ["peak_ratio_particle", "peak/compr. (particle)", ".3f"],
                ["finite", "finite", ""]]
@@ -66,6 +69,10 @@ def validate_sedov(dimension: int = 3, resolutions=None, device=None, quick: boo
                 {"l1": "density, over the particles with r < 1.2 R_exact",
                  "shock_radius": "radius of the maximum of the radially binned density (bins one lattice "
                                  "spacing wide, mean density per bin, parabola-refined peak)",
+                 "front_radius": "outermost radius where the binned density falls below (max + rho0) / 2",
+                 "mass_radius": "radius of the ball of density rho0 holding the mass of the particles with "
+                                "entropy > A2 / 2, A2 = (2/(gamma+1)) rho0 Rdot^2 / (rho0 (gamma+1)/(gamma-1))^gamma",
+                 "front_error": "|front radius / R_exact - 1| (its order between resolutions)",
                  "r_max_particle": "radius of the particle with the largest density",
                  "peak_ratio": "max density (binned profile / single particle) over (gamma+1)/(gamma-1)"},
                 columns)
@@ -80,19 +87,30 @@ def validate_sedov(dimension: int = 3, resolutions=None, device=None, quick: boo
             inside = r < 1.2 * big_r
             k = int(np.argmax(rho))
             radius = peak_radius(centres, prof)
+            front = threshold_radius(centres, prof, 0.5 * (float(np.nanmax(prof)) + s.density))
+            rho2 = s.density * compression
+            entropy2 = 2.0 / (gamma + 1.0) * s.density * exact.shock_velocity(t_stop) ** 2 / rho2**gamma
+            shocked = sim.get("entropy") > 0.5 * entropy2
+            r_mass = mass_radius(sim.get("mass"), shocked, s.density, dimension)
             record.update(
                 shock_radius=radius,
                 shock_radius_rel_error=radius / big_r - 1.0,
+                front_radius=front,
+                front_radius_rel_error=front / big_r - 1.0,
+                front_error=abs(front / big_r - 1.0),
+                mass_radius=r_mass,
+                mass_radius_rel_error=r_mass / big_r - 1.0,
                 r_max_particle=float(r[k]),
                 l1_density=l1_error(rho, rho_e, inside),
                 peak_ratio=float(np.nanmax(prof)) / compression,
                 peak_ratio_particle=float(rho[k]) / compression,
             )
             best = (sim, r, rho, centres, prof, exact, t_stop, big_r)
-        nan_metrics(record, ("shock_radius", "shock_radius_rel_error", "r_max_particle", "l1_density",
+        nan_metrics(record, ("shock_radius", "shock_radius_rel_error", "front_radius", "front_radius_rel_error",
+                              "front_error", "mass_radius", "mass_radius_rel_error", "r_max_particle", "l1_density",
                               "peak_ratio", "peak_ratio_particle"))
         result["runs"].append(record)
-    add_orders(result["runs"], ("l1_density",))
+    add_orders(result["runs"], ("l1_density", "front_error"))
     if best is not None:
         sim, r, rho, centres, prof, exact, t_stop, big_r = best
         re = np.linspace(0.0, float(centres[-1]), 1001)
