@@ -29,15 +29,93 @@ SETTINGS = {
 """Default and quick settings (resolutions, and t_end where the problem sets one)."""
 
 
+METRIC_KEYS = ("shock_radius", "shock_radius_rel_error", "front_radius", "front_radius_rel_error", "front_error",
+               "mass_radius", "mass_radius_rel_error", "r_max_particle", "l1_density", "peak_ratio",
+               "peak_ratio_particle", "hot_energy_fraction")
+"""The metrics of sedov_measurements that the report records."""
+
+
+def sedov_measurements(sim, t: float) -> tuple[dict, tuple]:
+    """Everything measured of a Sedov run at its current time t against the similarity solution.
+
+    Returns (metrics, (r, rho, bin centres, binned density)). Besides METRIC_KEYS (see validate_sedov)
+    the metrics hold where the blast energy sits, against the similarity solution:
+    ``kinetic_fraction`` (kinetic over total energy; exact ``kinetic_fraction_exact``),
+    ``hot_energy_fraction`` (the thermal energy still held by the particles the energy was injected
+    in, over the total: 0 for a point blast as N grows), ``inner_energy_fraction`` (energy within
+    R/2; exact ``inner_energy_fraction_exact``), the central particles' median density and h, and
+    the solver's h-cap hits.
+    """
+    s = sim.scene.config.scene
+    d = s.dimension
+    gamma = sim.gamma
+    exact = SedovSolution(d, gamma, energy=s.energy, density=s.density)
+    big_r = exact.shock_radius(t)
+    compression = (gamma + 1.0) / (gamma - 1.0)
+    positions = sim.get("position")
+    r = radial_distance(positions, sim.scene.info["centre"])
+    rho = sim.get("density")
+    masses = sim.get("mass")
+    spacing = s.box_size / s.resolution
+    r_max = 0.5 * s.box_size
+    centres, prof, _ = radial_profile(r, rho, r_max, max(4, int(round(r_max / spacing))))
+    rho_e = exact.sample(r, t)[0]
+    k = int(np.argmax(rho))
+    radius = peak_radius(centres, prof)
+    front = threshold_radius(centres, prof, 0.5 * (float(np.nanmax(prof)) + s.density))
+    entropy2 = 2.0 / (gamma + 1.0) * s.density * exact.shock_velocity(t) ** 2 / (s.density * compression) ** gamma
+    r_mass = mass_radius(masses, sim.get("entropy") > 0.5 * entropy2, s.density, d)
+    # where the energy is
+    velocity = sim.get("velocity")
+    kinetic = 0.5 * masses * np.sum(velocity * velocity, axis=1)
+    thermal = masses * sim.get("internal_energy")
+    total = float(np.sum(kinetic + thermal))
+    initial = sim.scene.initial_conditions.entropies
+    hot = initial > 10.0 * initial.min()
+    re = np.linspace(0.0, big_r, 4001)[1:]
+    rho_x, v_x, p_x = exact.sample(re, t)
+    shell = re ** (d - 1) * (2.0 * np.pi if d == 2 else 4.0 * np.pi)
+    kin_x, th_x = 0.5 * rho_x * v_x**2 * shell, p_x / (gamma - 1.0) * shell
+    half = re < 0.5 * big_r
+    central = np.argsort(r)[:8]
+    metrics = {
+        "shock_radius": radius, "shock_radius_exact": big_r, "shock_radius_rel_error": radius / big_r - 1.0,
+        "front_radius": front, "front_radius_rel_error": front / big_r - 1.0, "front_error": abs(front / big_r - 1.0),
+        "mass_radius": r_mass, "mass_radius_rel_error": r_mass / big_r - 1.0,
+        "r_max_particle": float(r[k]),
+        "l1_density": l1_error(rho, rho_e, r < 1.2 * big_r),
+        "peak_ratio": float(np.nanmax(prof)) / compression,
+        "peak_ratio_particle": float(rho[k]) / compression,
+        "total_energy": total,
+        "kinetic_fraction": float(np.sum(kinetic)) / total,
+        "kinetic_fraction_exact": float(np.trapezoid(kin_x, re) / np.trapezoid(kin_x + th_x, re)),
+        "hot_particles": int(hot.sum()),
+        "hot_energy_fraction": float(np.sum(thermal[hot])) / total,
+        "inner_energy_fraction": float(np.sum((kinetic + thermal)[r < 0.5 * big_r])) / total,
+        "inner_energy_fraction_exact": float(np.trapezoid((kin_x + th_x)[half], re[half])
+                                             / np.trapezoid(kin_x + th_x, re)),
+        "central_density": float(np.median(rho[central])),
+        "central_h": float(np.median(sim.get("smoothing_length")[central])),
+        "h_cap_hits": int(getattr(sim.solver, "h_cap_hits", 0)),
+    }
+    return metrics, (r, rho, centres, prof)
+
+
 def validate_sedov(dimension: int = 3, resolutions=None, device=None, quick: bool = False, configs_dir=None,
                    t_end: float | None = None, log=None) -> dict:
     """Sedov-Taylor blast (configs sedov_2d / sedov_3d) against the similarity solution at t_end.
 
     Shock radius: the radius of the maximum of the radially binned density (bin width = the initial
     lattice spacing, parabola-refined; `peak_radius`), relative to SedovSolution.shock_radius(t_end);
-    the radius of the single densest particle is reported too. L1 density over the particles with
-    r < 1.2 R_exact. Peak density (binned, and the densest particle) over the strong-shock
-    compression (gamma + 1)/(gamma - 1).
+    the radius of the single densest particle is reported too. Front radius: the outermost radius
+    where the binned density falls below the midpoint of its maximum and the ambient density
+    (`threshold_radius`; a smeared shock puts it outside R by about a kernel width). Shocked-mass
+    radius: the radius of the ambient-density ball holding the particles whose entropy exceeds half
+    the post-shock entropy of a strong shock at the exact shock speed (`mass_radius`: no bins, not
+    moved by the shock's width). L1 density over the particles with r < 1.2 R_exact. Peak density
+    (binned, and the densest particle) over the strong-shock compression (gamma + 1)/(gamma - 1).
+    Orders: of L1 and of |front rel err|. E(hot)/E: the thermal energy left in the particles the
+    blast energy was injected in (issue 25: with uniform h they keep a third of it).
     """
     problem = f"sedov_{dimension}d"
     settings = settings_for(SETTINGS, problem, quick)
@@ -50,7 +128,7 @@ def validate_sedov(dimension: int = 3, resolutions=None, device=None, quick: boo
                ["r_max_particle", "R (densest particle)", ".4f"],
                ["l1_density", "L1 rho (r<1.2R)", ".3e"], ["order_l1_density", "order", ".2f"],
                ["peak_ratio", "peak/compr. (binned)", ".3f"], ["peak_ratio_particle", "peak/compr. (particle)", ".3f"],
-               ["finite", "finite", ""]]
+               ["hot_energy_fraction", "E(hot)/E", ".3f"], ["finite", "finite", ""]]
     result = None
     best = None
     for n in resolutions:
@@ -74,41 +152,16 @@ def validate_sedov(dimension: int = 3, resolutions=None, device=None, quick: boo
                                 "entropy > A2 / 2, A2 = (2/(gamma+1)) rho0 Rdot^2 / (rho0 (gamma+1)/(gamma-1))^gamma",
                  "front_error": "|front radius / R_exact - 1| (its order between resolutions)",
                  "r_max_particle": "radius of the particle with the largest density",
+                 "hot_energy_fraction": "thermal energy of the particles the blast energy was injected in, over "
+                                        "the total energy",
                  "peak_ratio": "max density (binned profile / single particle) over (gamma+1)/(gamma-1)"},
                 columns)
         record.update(resolution=n, shock_radius_exact=big_r, compression=compression)
         if record["finite"]:
-            r = radial_distance(sim.get("position"), sim.scene.info["centre"])
-            rho = sim.get("density")
-            spacing = s.box_size / s.resolution
-            r_max = 0.5 * s.box_size
-            centres, prof, _ = radial_profile(r, rho, r_max, max(4, int(round(r_max / spacing))))
-            rho_e = exact.sample(r, t_stop)[0]
-            inside = r < 1.2 * big_r
-            k = int(np.argmax(rho))
-            radius = peak_radius(centres, prof)
-            front = threshold_radius(centres, prof, 0.5 * (float(np.nanmax(prof)) + s.density))
-            rho2 = s.density * compression
-            entropy2 = 2.0 / (gamma + 1.0) * s.density * exact.shock_velocity(t_stop) ** 2 / rho2**gamma
-            shocked = sim.get("entropy") > 0.5 * entropy2
-            r_mass = mass_radius(sim.get("mass"), shocked, s.density, dimension)
-            record.update(
-                shock_radius=radius,
-                shock_radius_rel_error=radius / big_r - 1.0,
-                front_radius=front,
-                front_radius_rel_error=front / big_r - 1.0,
-                front_error=abs(front / big_r - 1.0),
-                mass_radius=r_mass,
-                mass_radius_rel_error=r_mass / big_r - 1.0,
-                r_max_particle=float(r[k]),
-                l1_density=l1_error(rho, rho_e, inside),
-                peak_ratio=float(np.nanmax(prof)) / compression,
-                peak_ratio_particle=float(rho[k]) / compression,
-            )
+            metrics, (r, rho, centres, prof) = sedov_measurements(sim, t_stop)
+            record.update({k: metrics[k] for k in METRIC_KEYS})
             best = (sim, r, rho, centres, prof, exact, t_stop, big_r)
-        nan_metrics(record, ("shock_radius", "shock_radius_rel_error", "front_radius", "front_radius_rel_error",
-                              "front_error", "mass_radius", "mass_radius_rel_error", "r_max_particle", "l1_density",
-                              "peak_ratio", "peak_ratio_particle"))
+        nan_metrics(record, METRIC_KEYS)
         result["runs"].append(record)
     add_orders(result["runs"], ("l1_density", "front_error"))
     if best is not None:
