@@ -85,6 +85,13 @@ def _parser() -> argparse.ArgumentParser:
                            "integral along z")
     plot.add_argument("--pixels", type=int, default=512, help="map pixels along the longer side (default 512)")
 
+    glass = sub.add_parser("glass", help="make (or show) the cached glass of a periodic box: scene.lattice = \"glass\"")
+    glass.add_argument("--dimension", type=int, choices=(2, 3), required=True)
+    glass.add_argument("--resolution", type=int, required=True, help="particles per axis (resolution^dimension in all)")
+    glass.add_argument("--device", help="cpu, cuda or cuda:N (default: Warp's default device)")
+    glass.add_argument("--regenerate", action="store_true", help="relax a new one even if one is cached")
+    glass.add_argument("--quiet", action="store_true", help="no progress lines")
+
     docs = sub.add_parser("docs", help="regenerate docs/config_reference.md from the config schema")
     docs.add_argument("--out", default="docs/config_reference.md", help="file to write; - prints it")
     docs.add_argument("--check", action="store_true", help="write nothing; exit 1 if the file is not up to date")
@@ -103,6 +110,8 @@ def main(argv: list[str] | None = None) -> int:
         return _plot(args)
     if args.command == "docs":
         return _docs(args)
+    if args.command == "glass":
+        return _glass(args)
 
     from .config import load_config
     from .interrupts import Interrupted
@@ -170,6 +179,26 @@ def _plot(args) -> int:
               file=sys.stderr)
     print(f"wrote {len(summary['files'])} files to {summary['out_directory']}"
           + (f" (movie {summary['movie']})" if summary["movie"] else ""))
+    return 0
+
+
+def _glass(args) -> int:
+    from .devices import configure_warp
+    from .glass import glass_path, glass_positions, glass_quality
+
+    configure_warp()
+    if args.resolution < 4:
+        print(f"warp-sph: error: --resolution {args.resolution}: must be >= 4", file=sys.stderr)
+        return EXIT_BAD_CONFIG
+    log = None if args.quiet else print
+    path = glass_path(args.dimension, args.resolution)
+    cached = path.is_file() and not args.regenerate
+    positions = glass_positions(args.dimension, args.resolution, device=args.device, log=log,
+                                regenerate=args.regenerate)
+    quality = glass_quality(positions, args.dimension, device=args.device)
+    print(f"{'cached' if cached else 'wrote'} {path}: {len(positions)} particles, density scatter "
+          f"{quality['density_scatter']:.4f}, nearest neighbour {quality['mean_nearest']:.3f} (mean) and "
+          f"{quality['min_distance']:.3f} (min) mean spacings")
     return 0
 
 

@@ -3,12 +3,14 @@ vortex in a periodic unit square, rho = 1. Errors are measured against the initi
 
     v_phi = 5r (r < 0.2),  2 - 5r (0.2 <= r < 0.4),  0 beyond
     P = 5 + 12.5 r^2 (r < 0.2),  9 + 12.5 r^2 - 20 r + 4 ln(5r) (0.2 <= r < 0.4),  3 + 4 ln 2 beyond
-Particles start on a square lattice of `resolution` per unit length.
+Particles start on a square lattice of `resolution` per unit length, or on a glass of as many
+(`lattice = "glass"`, warp_sph.glass).
 """
 
 import numpy as np
 
 from ..analysis.profiles import gresho_pressure, gresho_velocity
+from ..glass import box_positions
 from ..initial_conditions import Domain, InitialConditions, Scene
 from ..schema import Table, at_least, option, positive
 from ..smoothing.config import smoothing_lengths
@@ -22,6 +24,8 @@ MIN_RESOLUTION = 8
 class SceneConfig(Table):
     resolution: int = option(64, "particles per unit length", check=at_least(MIN_RESOLUTION))
     density: float = option(1.0, "uniform density", check=positive)
+    lattice: str = option("cubic", "initial positions: cubic (square lattice) or glass (relaxed, isotropic, cached: "
+                          "warp-sph glass)", choices=("cubic", "glass"))
 
 
 def particle_count(config) -> int:
@@ -33,8 +37,7 @@ def build(config) -> Scene:
 
     s = config.scene
     spacing = 1.0 / s.resolution
-    axis = (np.arange(s.resolution) + 0.5) * spacing
-    positions = np.stack(np.meshgrid(axis, axis, indexing="ij"), axis=-1).reshape(-1, 2)
+    positions = box_positions(2, s.resolution, s.lattice, (0.0, 0.0), 1.0)
     count = len(positions)
     masses = np.full(count, s.density * spacing**2)
     density = np.full(count, s.density)

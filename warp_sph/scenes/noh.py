@@ -8,6 +8,7 @@ the gas outside keeps streaming in, so the solution is valid for r < extent - t.
 
 import numpy as np
 
+from ..glass import box_positions
 from ..initial_conditions import Domain, InitialConditions, Scene
 from ..schema import Table, minimum, option, positive
 from ..smoothing.config import smoothing_lengths
@@ -26,6 +27,9 @@ class SceneConfig(Table):
         MIN_RESOLUTION, "below it the shocked region holds only a few particles"))
     extent: float = option(1.0, "half side of the particle box", unit="length", check=positive)
     pressure: float = option(1.0e-6, "ambient pressure floor", check=positive)
+    lattice: str = option("cubic", "initial positions: cubic (lattice cell centres) or glass (a periodic glass of as "
+                          "many particles scaled to the box, made once and cached: warp-sph glass)",
+                          choices=("cubic", "glass"))
 
 
 def _count_axis(s) -> int:
@@ -43,8 +47,7 @@ def build(config) -> Scene:
     d = s.dimension
     count_axis = _count_axis(s)
     spacing = 2 * s.extent / count_axis
-    axis = -s.extent + (np.arange(count_axis) + 0.5) * spacing
-    positions = np.stack(np.meshgrid(*([axis] * d), indexing="ij"), axis=-1).reshape(-1, d)
+    positions = box_positions(d, count_axis, s.lattice, (-s.extent,) * d, 2 * s.extent)
     r = np.linalg.norm(positions, axis=1)
     velocities = -positions / np.maximum(r, 1e-12)[:, None]
     count = len(positions)

@@ -3,11 +3,13 @@
 Energy E is deposited in the particles within one kernel support of the box centre, weighted by
 the kernel, on top of a cold ambient pressure. The shock radius follows
 R(t) = xi0 (E t^2 / rho0)^(1/(2+d)) until it nears the box faces (xi0 in docs/references.md).
-Particles start on a cubic lattice of `resolution` per unit length.
+Particles start on a cubic lattice of `resolution` per unit length, or on a glass of as many
+(`lattice = "glass"`, warp_sph.glass: relaxed once and cached).
 """
 
 import numpy as np
 
+from ..glass import box_positions
 from ..initial_conditions import Domain, InitialConditions, Scene
 from ..schema import Table, minimum, option, positive
 from ..smoothing import get_smoothing_kernel
@@ -29,10 +31,13 @@ class SceneConfig(Table):
     density: float = option(1.0, "ambient density rho0", check=positive)
     pressure: float = option(1.0e-5, "ambient pressure", check=positive)
     energy: float = option(1.0, "blast energy E", unit="energy", check=positive)
+    lattice: str = option("cubic", "initial positions: cubic (lattice cell centres) or glass (a relaxed, isotropic "
+                          "distribution of as many particles, made once and cached: warp-sph glass)",
+                          choices=("cubic", "glass"))
 
 
 def particle_count(config) -> int:
-    """Exact: resolution^d lattice points."""
+    """Exact: resolution^d lattice (or glass) points."""
     return config.scene.resolution ** config.scene.dimension
 
 
@@ -41,9 +46,7 @@ def build(config) -> Scene:
     s = config.scene
     d = s.dimension
     spacing = s.box_size / s.resolution
-    axis = (np.arange(s.resolution) + 0.5) * spacing
-    grids = np.meshgrid(*([axis] * d), indexing="ij")
-    positions = np.stack([g.ravel() for g in grids], axis=1)
+    positions = box_positions(d, s.resolution, s.lattice, (0.0,) * d, s.box_size)
     count = len(positions)
     masses = np.full(count, s.density * spacing**d)
     density = np.full(count, s.density)
