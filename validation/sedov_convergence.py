@@ -38,6 +38,7 @@ COLUMNS = [("resolution", "N", "d"), ("time", "t", ".3f"), ("shock_radius_exact"
            ("order_l1_density", "order L1", ".2f"), ("order_front_error", "order front", ".2f"),
            ("peak_ratio", "peak/compr", ".3f"), ("kinetic_fraction", "E_kin/E", ".3f"),
            ("kinetic_fraction_exact", "exact", ".3f"), ("hot_energy_fraction", "E(hot)/E", ".3f"),
+           ("hot_energy_fraction_exact", "exact", ".3f"),
            ("inner_energy_fraction", "E(r<R/2)/E", ".3f"), ("inner_energy_fraction_exact", "exact", ".3f"),
            ("central_density", "rho centre", ".2e"), ("central_h", "h centre", ".4f"), ("h_cap_hits", "cap hits", "d"),
            ("total_energy", "E total", ".5f"), ("steps", "steps", "d"), ("wall_s", "wall s", ".1f")]

@@ -42,7 +42,8 @@ def sedov_measurements(sim, t: float) -> tuple[dict, tuple]:
     the metrics hold where the blast energy sits, against the similarity solution:
     ``kinetic_fraction`` (kinetic over total energy; exact ``kinetic_fraction_exact``),
     ``hot_energy_fraction`` (the thermal energy still held by the particles the energy was injected
-    in, over the total: 0 for a point blast as N grows), ``inner_energy_fraction`` (energy within
+    in, over the total; ``hot_energy_fraction_exact``: the similarity solution's thermal energy within
+    the innermost mass of theirs, 0 as N grows), ``inner_energy_fraction`` (energy within
     R/2; exact ``inner_energy_fraction_exact``), the central particles' median density and h, and
     the solver's h-cap hits.
     """
@@ -77,6 +78,10 @@ def sedov_measurements(sim, t: float) -> tuple[dict, tuple]:
     shell = re ** (d - 1) * (2.0 * np.pi if d == 2 else 4.0 * np.pi)
     kin_x, th_x = 0.5 * rho_x * v_x**2 * shell, p_x / (gamma - 1.0) * shell
     half = re < 0.5 * big_r
+    # the similarity solution's thermal energy within the mass of the injected particles
+    mass_x = np.concatenate([[0.0], np.cumsum(0.5 * (rho_x * shell)[1:] + 0.5 * (rho_x * shell)[:-1]) * np.diff(re)])
+    heat_x = np.concatenate([[0.0], np.cumsum(0.5 * th_x[1:] + 0.5 * th_x[:-1]) * np.diff(re)])
+    hot_heat_x = float(np.interp(float(np.sum(masses[hot])), mass_x, heat_x))
     central = np.argsort(r)[:8]
     metrics = {
         "shock_radius": radius, "shock_radius_exact": big_r, "shock_radius_rel_error": radius / big_r - 1.0,
@@ -91,6 +96,7 @@ def sedov_measurements(sim, t: float) -> tuple[dict, tuple]:
         "kinetic_fraction_exact": float(np.trapezoid(kin_x, re) / np.trapezoid(kin_x + th_x, re)),
         "hot_particles": int(hot.sum()),
         "hot_energy_fraction": float(np.sum(thermal[hot])) / total,
+        "hot_energy_fraction_exact": hot_heat_x / float(np.trapezoid(kin_x + th_x, re)),
         "inner_energy_fraction": float(np.sum((kinetic + thermal)[r < 0.5 * big_r])) / total,
         "inner_energy_fraction_exact": float(np.trapezoid((kin_x + th_x)[half], re[half])
                                              / np.trapezoid(kin_x + th_x, re)),
