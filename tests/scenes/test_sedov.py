@@ -60,3 +60,17 @@ def test_uniform_h_pins_the_injected_particles_at_their_self_density():
     assert self_density == pytest.approx(0.184, abs=1e-3)
     assert sim.get("density")[hot].min() >= 0.999 * self_density
     assert m["hot_energy_fraction"] > 0.45, m
+
+
+def test_the_sedov_validation_reports_the_radii_and_their_orders(configs_dir):
+    from warp_sph.validation import validate_sedov
+
+    result = validate_sedov(2, resolutions=(12, 16), device="cpu", configs_dir=configs_dir, t_end=0.02)
+    keys = {key for key, _, _ in result["columns"]}
+    assert {"front_radius_rel_error", "order_front_error", "mass_radius_rel_error", "order_l1_density",
+            "hot_energy_fraction"} <= keys
+    first, second = result["runs"]
+    assert first["order_front_error"] is None and np.isfinite(second["order_front_error"])
+    for run in result["runs"]:
+        assert run["finite"] and run["front_radius"] > run["shock_radius"] > 0.0
+        assert 0.0 < run["mass_radius"] < 0.5 and 0.0 < run["hot_energy_fraction"] < 1.0
