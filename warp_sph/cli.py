@@ -198,7 +198,8 @@ def _glass(args) -> int:
     quality = glass_quality(positions, args.dimension, device=args.device)
     print(f"{'cached' if cached else 'wrote'} {path}: {len(positions)} particles, density scatter "
           f"{quality['density_scatter']:.4f}, nearest neighbour {quality['mean_nearest']:.3f} (mean) and "
-          f"{quality['min_distance']:.3f} (min) mean spacings")
+          f"{quality['min_distance']:.3f} (min) mean spacings, cubic order {quality['cubic_order']:+.3f} "
+          f"(lattice 1, isotropic 0)")
     return 0
 
 
