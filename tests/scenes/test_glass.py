@@ -72,3 +72,17 @@ def test_the_glass_command(glass_dir, capsys):
     assert "wrote" in out and "glass_2d_8.npz" in out and "density scatter" in out
     assert main(["glass", "--dimension", "2", "--resolution", "8", "--device", "cpu", "--quiet"]) == 0
     assert "cached" in capsys.readouterr().out
+
+
+def test_on_a_glass_the_blast_gets_exactly_its_energy_and_the_vortex_its_pressure(glass_dir):
+    """The glass's SPH density is rho0 only to ~1 %: the Sedov scene gives u (E exactly: 1.00203 at
+    128^2 when A was set from rho0), Gresho gives P (A = P / rho_SPH^gamma)."""
+    sim = Simulation.from_config(CONFIGS / "sedov_2d.toml", overrides=["scene.resolution=16", "scene.lattice=glass"],
+                                 device="cpu")
+    ambient = 1.0e-5 / (sim.gamma - 1.0)  # pressure / (gamma - 1) over the unit box
+    assert sim.totals()["thermal_energy"] == pytest.approx(1.0 + ambient, rel=1e-6)
+    sim = Simulation.from_config(CONFIGS / "gresho.toml", overrides=["scene.resolution=16", "scene.lattice=glass"],
+                                 device="cpu")
+    from warp_sph.analysis.profiles import gresho_pressure
+
+    np.testing.assert_allclose(sim.get("pressure"), gresho_pressure(sim.get("position")), rtol=1e-5)

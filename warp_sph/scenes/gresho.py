@@ -49,5 +49,8 @@ def build(config) -> Scene:
         entropies=pressure / s.density**config.eos.gamma,
         smoothing_lengths=smoothing_lengths(config.smoothing, masses, density, 2),
         domain=Domain((0.0, 0.0), (1.0, 1.0), (True, True)),
+        # On a glass the SPH density scatters by ~1 %: A = P / rho_SPH^gamma keeps the pressure, not
+        # the density, smooth at t = 0 (the lattice keeps A = P / rho0^gamma, bit for bit as before).
+        pressures=pressure if s.lattice == "glass" else None,
     )
     return Scene(initial)

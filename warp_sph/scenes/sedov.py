@@ -69,5 +69,9 @@ def build(config) -> Scene:
         entropies=entropies,
         smoothing_lengths=h,
         domain=Domain((0.0,) * d, (s.box_size,) * d, (True,) * d),
+        # On a glass the SPH density is rho0 only to ~1 %: give u, so that the entropy comes from the
+        # SPH density at t = 0 and the thermal energy is E exactly (on the lattice A is set from rho0,
+        # as before: the runs stay bit for bit).
+        internal_energies=internal if s.lattice == "glass" else None,
     )
     return Scene(initial, info={"centre": centre.tolist()})
