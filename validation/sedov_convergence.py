@@ -1,8 +1,8 @@
-"""Sedov-Taylor convergence with resolution (issue 25): the front, L1 and where the energy sits.
+"""Sedov-Taylor convergence with resolution: the front, L1 and where the energy sits.
 
     python validation/sedov_convergence.py --dimension 3 --resolutions 32,48,64,96,128 --device cuda:0
     python validation/sedov_convergence.py --dimension 3 --resolutions 16,24 --times 0.02,0.05 \
-        --set smoothing.h_mode=uniform          # the set-up before issue 25
+        --set smoothing.h_mode=uniform          # the set-up before adaptive h (uniform h)
 
 Runs configs/sedov_<d>d.toml at each resolution (one run per resolution, measured at each of
 --times, default the config's t_end) and prints one row per (resolution, time): the shock radius

@@ -1,4 +1,4 @@
-"""The Sedov-Taylor blast keeps up with its similarity solution (issue 25).
+"""The Sedov-Taylor blast keeps up with its similarity solution.
 
 With uniform h (configs/sedov_3d.toml had no h_mode) the particles the energy is injected in cannot
 expand below the density of their own kernel term, m W(0, h) = 0.184 rho0 in 3D: they keep a third
@@ -49,7 +49,7 @@ def test_sedov_3d_injected_particles_give_up_their_energy_and_the_front_keeps_up
 
 @pytest.mark.slow
 def test_uniform_h_pins_the_injected_particles_at_their_self_density():
-    """The cause of issue 25, kept as a check of the explanation: with uniform h the hot particles'
+    """The cause of the old drift, kept as a check of the explanation: with uniform h the hot particles'
     density cannot fall below m W(0, h) = 0.184 rho0 (16^3 to t = 0.05, about 8 s; with adaptive h the
     central particles' median density is 0.13 at 20^3 and 0.06 at 24^3 by then)."""
     sim, m = _blast(16, 0.05, ["smoothing.h_mode=uniform"])

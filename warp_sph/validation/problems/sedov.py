@@ -121,7 +121,7 @@ def validate_sedov(dimension: int = 3, resolutions=None, device=None, quick: boo
     moved by the shock's width). L1 density over the particles with r < 1.2 R_exact. Peak density
     (binned, and the densest particle) over the strong-shock compression (gamma + 1)/(gamma - 1).
     Orders: of L1 and of |front rel err|. E(hot)/E: the thermal energy left in the particles the
-    blast energy was injected in (issue 25: with uniform h they keep a third of it).
+    blast energy was injected in (with uniform h they keep a third of it).
     """
     problem = f"sedov_{dimension}d"
     settings = settings_for(SETTINGS, problem, quick)
