@@ -35,6 +35,7 @@ LAYERS = {
     "warp_sph.physics": 3, "warp_sph.parallel": 3, "warp_sph.integrators": 3, "warp_sph.diagnostics": 3,
     "warp_sph.budget": 3,
     "warp_sph.engine": 4, "warp_sph.devices": 4,
+    "warp_sph.glass": 4.5,  # relaxes particles on an Engine; the box scenes start from its glasses
     # scenes make particles (they may evaluate the engine, never the reverse)
     "warp_sph.scenes": 5,
     # the one place where config meets the scene registry

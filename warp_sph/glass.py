@@ -5,7 +5,7 @@ one travelling along a diagonal does not, so a spherical blast or implosion is n
 and a lattice is only marginally stable under pair forces. A glass has no preferred direction.
 
 `make_glass(d, n)` relaxes n^d equal-mass particles in the periodic unit box with the project's own
-SPH (warp_sph.Simulation: adaptive h, the Wendland C2 kernel, isentropic gas, artificial viscosity):
+SPH (an Engine: adaptive h, the Wendland C2 kernel, isentropic gas, artificial viscosity):
 from random points stratified in blocks of 2^d lattice cells, the pressure force pushes particles out
 of overdense clumps, and the velocities are set to zero every `damp_every` steps so that the gas
 settles instead of ringing.
@@ -22,12 +22,15 @@ all directions (3/4 in 2D, 3/5 in 3D): 1 on the cubic lattice, 0 for an isotropi
 
 from __future__ import annotations
 
+import math
 import os
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
+import warp as wp
 
-GLASS_VERSION = 1
+GLASS_VERSION = 2
 """Bumped when the relaxation changes: cached files of another version are made again."""
 
 RELAX_KERNEL = "wendland_c2"
@@ -59,16 +62,45 @@ def glass_path(dimension: int, resolution: int) -> Path:
     return glass_directory() / f"glass_{dimension}d_{resolution}.npz"
 
 
-def _simulation(positions, dimension, device, kernel: str = "cubic_spline", eta: float = 1.2):
-    from .simulation import Simulation
+class _Relaxation:
+    """The particles in the periodic unit box on an Engine of their own: the tables come from their
+    owners' modules (not warp_sph.config, which meets the scene registry that calls this module)."""
 
-    count = len(positions)
-    masses = np.full(count, 1.0 / count)
-    return Simulation.from_arrays(
-        positions, np.zeros_like(positions), masses, np.ones(count), 1.2 / count ** (1.0 / dimension),
-        box_lower=(0.0,) * dimension, box_upper=(1.0,) * dimension, periodic=(True,) * dimension,
-        gamma=5.0 / 3.0, viscosity={"model": "signal_velocity", "alpha": 1.0, "beta": 2.0},
-        adaptive_h=True, cfl=0.25, integrator="leapfrog", smoothing_kernel=kernel, eta=eta, device=device)
+    def __init__(self, positions, dimension: int, device, kernel: str = "cubic_spline", eta: float = 1.2):
+        from .engine import Engine
+        from .initial_conditions import Domain, InitialConditions
+        from .physics.eos import EosConfig
+        from .physics.viscosity import ViscosityConfig
+        from .run_tables import IntegratorConfig, RunConfig, TimeConfig
+        from .smoothing.config import SmoothingConfig
+
+        count = len(positions)
+        tables = SimpleNamespace(
+            run=RunConfig(device="auto" if device is None else str(device), precision="float64"),
+            smoothing=SmoothingConfig(kernel=kernel, eta=eta, h_mode="adaptive"),
+            physics=SimpleNamespace(viscosity=ViscosityConfig(model="signal_velocity", alpha=1.0, beta=2.0),
+                                    conductivity=None, gravity=None, formulation="density_entropy"),
+            eos=EosConfig(gamma=5.0 / 3.0), integrator=IntegratorConfig(scheme="leapfrog"),
+            time=TimeConfig(cfl=0.25))
+        domain = Domain(lower=(0.0,) * dimension, upper=(1.0,) * dimension, periodic=(True,) * dimension)
+        initial = InitialConditions(domain=domain, positions=np.asarray(positions, dtype=np.float64),
+                                    velocities=np.zeros((count, dimension)), masses=np.full(count, 1.0 / count),
+                                    entropies=np.ones(count),
+                                    smoothing_lengths=np.full(count, eta / count ** (1.0 / dimension)))
+        self.engine = Engine(initial, tables)
+        self.engine.integrator.set_clock(0.0, math.inf)
+
+    def step(self, count: int):
+        engine = self.engine
+        with wp.ScopedDevice(engine.device):
+            for _ in range(count):
+                engine.integrator.step()
+            if engine.solver.adapt_grid(engine.state):  # adaptive h: the grid follows the largest h
+                engine.integrator.invalidate_after_regrid()
+
+    @property
+    def time(self) -> float:
+        return float(self.engine.integrator.clock.numpy()[0])
 
 
 def glass_quality(positions, dimension: int, device=None) -> dict:
@@ -76,9 +108,9 @@ def glass_quality(positions, dimension: int, device=None) -> dict:
     density with the cubic spline at eta 1.2), nearest-neighbour distance over the mean spacing
     (smallest and mean) and the cubic order of the nearest-neighbour bonds (module docstring)."""
     positions = np.asarray(positions, dtype=np.float64)
-    sim = _simulation(positions, dimension, device)
-    sim.refresh()
-    rho = sim.get("density")
+    engine = _Relaxation(positions, dimension, device).engine
+    engine.refresh()
+    rho = engine.get("density")
     count = len(positions)
     spacing = count ** (-1.0 / dimension)
     bonds = _nearest_bonds(np.mod(positions, 1.0), dimension)
@@ -147,17 +179,19 @@ def make_glass(dimension: int, resolution: int, *, seed: int = 0, cycles: int = 
     if resolution < 4:
         raise ValueError(f"resolution = {resolution}: need at least 4 particles per axis")
     positions = _stratified_random(dimension, resolution, block, np.random.default_rng(seed))
-    sim = _simulation(positions, dimension, device, kernel)
+    relaxation = _Relaxation(positions, dimension, device, kernel)
+    engine = relaxation.engine
     zeros = np.zeros((len(positions), dimension))
     for cycle in range(cycles):
-        for _ in range(damp_every):
-            sim.step()
-        sim.state.set_field("velocity", zeros)
+        relaxation.step(damp_every)
+        engine.state.set_field("velocity", zeros)
+        engine.integrator.derived_fields_current = False
         if log is not None and (cycle + 1) % 10 == 0:
-            rho = sim.get("density")
-            log(f"glass {dimension}D {resolution}: cycle {cycle + 1}/{cycles}, t = {sim.time:.4g}, "
+            engine.refresh()
+            rho = engine.get("density")
+            log(f"glass {dimension}D {resolution}: cycle {cycle + 1}/{cycles}, t = {relaxation.time:.4g}, "
                 f"density scatter {np.std(rho) / np.mean(rho):.4f}")
-    return np.mod(sim.get("position"), 1.0)
+    return np.mod(engine.get("position"), 1.0)
 
 
 def glass_positions(dimension: int, resolution: int, *, device=None, log=None, regenerate: bool = False) -> np.ndarray:
