@@ -5,7 +5,7 @@ the kernel, on top of a cold ambient pressure. The shock radius follows
 R(t) = xi0 (E t^2 / rho0)^(1/(2+d)) until it nears the box faces (xi0 in docs/references.md).
 Run it with adaptive h (both shipped configs do): with uniform h the injected particles cannot expand
 below the density of their own kernel term, keep a third of E as heat and the blast falls ~10 %
-behind R at every resolution (tests/scenes/test_sedov.py).
+behind R at every resolution (tests/scenes/test_sedov_blast.py).
 Particles start on a cubic lattice of `resolution` per unit length, or on a glass of as many
 (`lattice = "glass"`, warp_sph.glass: relaxed once and cached).
 """
