@@ -17,13 +17,12 @@ import sys
 import tempfile
 from pathlib import Path
 
+import warp as wp
+
+from warp_sph.validation import run_problem
+from warp_sph.validation.report import format_table, json_ready
+
 ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
-
-import warp as wp  # noqa: E402
-
-from warp_sph.validation import run_problem  # noqa: E402
-from warp_sph.validation.report import format_table, json_ready  # noqa: E402
 
 
 def glass_configs(directory: Path, names) -> Path:

@@ -22,15 +22,14 @@ import sys
 import time
 from pathlib import Path
 
+import warp as wp
+
+from warp_sph.config import load_config
+from warp_sph.simulation import Simulation
+from warp_sph.validation.metrics import convergence_orders
+from warp_sph.validation.problems.sedov import sedov_measurements
+
 ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
-
-import warp as wp  # noqa: E402
-
-from warp_sph.config import load_config  # noqa: E402
-from warp_sph.simulation import Simulation  # noqa: E402
-from warp_sph.validation.metrics import convergence_orders  # noqa: E402
-from warp_sph.validation.problems.sedov import sedov_measurements  # noqa: E402
 
 COLUMNS = [("resolution", "N", "d"), ("time", "t", ".3f"), ("shock_radius_exact", "R exact", ".4f"),
            ("front_radius_rel_error", "front", "+.3f"), ("shock_radius_rel_error", "peak", "+.3f"),
